@@ -1,0 +1,45 @@
+# Two commands do everything on a fresh machine: `make demo` and `make test`.
+# Pick another interpreter with PYTHON=..., e.g.
+#   make test PYTHON="$(pyenv root)/versions/3.12.1/bin/python3"
+# Each interpreter gets its own venv (.venv for the default python3,
+# .venv-<version> otherwise), so switching never reuses the wrong one.
+PYTHON ?= python3
+PY_VERSION := $(shell $(PYTHON) -c 'import sys; print("%d.%d" % sys.version_info[:2])' 2>/dev/null)
+ifeq ($(PY_VERSION),)
+$(error $(PYTHON) does not run; pass PYTHON=/path/to/python3.11-or-newer)
+endif
+ifeq ($(PYTHON),python3)
+VENV ?= .venv
+else
+VENV ?= .venv-$(PY_VERSION)
+endif
+VENV_PYTHON := $(VENV)/bin/python
+STAMP := $(VENV)/.installed
+
+.PHONY: demo test lint notebook clean
+
+$(VENV_PYTHON):
+	$(PYTHON) -m venv $(VENV)
+	$(VENV_PYTHON) -m pip install --quiet --upgrade pip
+
+# Re-install when the project's metadata changes.
+$(STAMP): $(VENV_PYTHON) pyproject.toml
+	$(VENV_PYTHON) -m pip install --quiet -e ".[test]"
+	touch $(STAMP)
+
+demo: $(STAMP)
+	$(VENV)/bin/saros
+
+# pytest exits 5 when it collects nothing; that is not a failure of ours to
+# hide, but it must not read as a crash either: say so and exit 0.
+test: $(STAMP)
+	$(VENV_PYTHON) -m pytest; status=$$?; \
+	if [ $$status -eq 5 ]; then echo "pytest collected no tests"; exit 0; fi; \
+	exit $$status
+
+lint: $(STAMP)
+	$(VENV)/bin/ruff check saros_drake tests
+	$(VENV)/bin/ruff format --check saros_drake tests
+
+clean:
+	rm -rf .venv .venv-* build dist *.egg-info .pytest_cache

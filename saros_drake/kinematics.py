@@ -1,0 +1,314 @@
+"""The report's kinematics as pure numpy functions (SAROS report section 2.1).
+
+Frames and signs follow ``chaser-spec.md``:
+
+* ``W`` inertial, ``S`` satellite body frame at the satellite CoM,
+* ``A`` arm base frame at the centre of the satellite's +z face,
+  ``p_SA = (0, 0, 1) m``, axes parallel to ``S``,
+* ``E`` end effector at the far end of link2.
+
+The arm is a Torsional-Rotational-Rotational (TRR) arm: joint1 turns about
+A's z axis, joint2 (shoulder) sits a1 above A, joint3 (elbow) at the far end
+of link1; positive θ2 and θ3 lift the links from +x towards +z.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+#: Position of the arm base A in the satellite frame S (m): the vector P_SR
+#: of Eq. 2.41, the centre of the cube's +z face.
+p_SA = np.array([0.0, 0.0, 1.0])
+
+# Below this distance from the torsion axis (m) θ1 is undefined (Eq. 2.1 is
+# atan2(0, 0)); the caller's hint is kept instead.
+_AXIS_TOLERANCE = 1e-12
+# Relative slack on the workspace radii so that a point computed *on* the
+# boundary (for example by forward kinematics at θ3 = 0) counts as reachable.
+_REACH_TOLERANCE = 1e-9
+# Below this value of cos(pitch) the 1-2-3 angles are in gimbal lock and only
+# θ1 ± θ3 is defined; we then report θ3 = 0.
+_GIMBAL_TOLERANCE = 1e-12
+# Largest |RᵀR - I| entry accepted as a rotation matrix.
+_ORTHONORMAL_TOLERANCE = 1e-6
+
+
+@dataclass(frozen=True)
+class ArmGeometry:
+    """Link lengths of the TRR arm (m), Table 2.1.
+
+    Attributes:
+        a1: height of the shoulder (joint2) above the arm base A, along A's z.
+        a2: length of link1, shoulder to elbow.
+        a3: length of link2, elbow to end effector.
+    """
+
+    a1: float = 0.5
+    a2: float = 1.0
+    a3: float = 1.0
+
+    def __post_init__(self):
+        for name in ("a1", "a2", "a3"):
+            value = getattr(self, name)
+            if not (isinstance(value, int | float) and math.isfinite(value)):
+                raise ValueError(f"ArmGeometry.{name} must be a finite number, got {value!r}")
+            if value <= 0.0:
+                raise ValueError(f"ArmGeometry.{name} must be positive, got {value!r}")
+
+    @property
+    def p_AShoulder(self) -> np.ndarray:
+        """The shoulder (joint2 axis) position in A (m)."""
+        return np.array([0.0, 0.0, self.a1])
+
+    @property
+    def inner_radius(self) -> float:
+        """Inner radius of the workspace shell around the shoulder (m)."""
+        return abs(self.a2 - self.a3)
+
+    @property
+    def outer_radius(self) -> float:
+        """Outer radius of the workspace shell around the shoulder (m)."""
+        return self.a2 + self.a3
+
+
+def as_finite_vector(value, name: str, size: int = 3) -> np.ndarray:
+    """Returns ``value`` as a float ndarray of shape (size,), or raises.
+
+    Raises:
+        ValueError: naming ``name`` when the shape is wrong or an entry is
+            NaN or infinite.
+    """
+    try:
+        array = np.asarray(value, dtype=float)
+    except (TypeError, ValueError) as error:
+        raise ValueError(f"{name} must be {size} numbers, got {value!r}") from error
+    if array.shape != (size,):
+        raise ValueError(f"{name} must have shape ({size},), got shape {array.shape}: {value!r}")
+    if not np.all(np.isfinite(array)):
+        raise ValueError(f"{name} must be finite, got {array.tolist()}")
+    return array
+
+
+def as_rotation_matrix(R, name: str = "R") -> np.ndarray:
+    """Returns a Drake ``RotationMatrix`` or a 3×3 array as a checked ndarray.
+
+    Raises:
+        ValueError: naming ``name`` when the matrix is not 3×3, not finite, or
+            not a proper rotation (orthonormal with determinant +1).
+    """
+    if hasattr(R, "matrix"):
+        R = R.matrix()
+    try:
+        matrix = np.asarray(R, dtype=float)
+    except (TypeError, ValueError) as error:
+        raise ValueError(f"{name} must be a 3×3 rotation matrix, got {R!r}") from error
+    if matrix.shape != (3, 3):
+        raise ValueError(f"{name} must be a 3×3 rotation matrix, got shape {matrix.shape}")
+    if not np.all(np.isfinite(matrix)):
+        raise ValueError(f"{name} must be finite, got {matrix.tolist()}")
+    error = np.max(np.abs(matrix.T @ matrix - np.eye(3)))
+    if error > _ORTHONORMAL_TOLERANCE or np.linalg.det(matrix) < 0.0:
+        raise ValueError(
+            f"{name} is not a proper rotation matrix (|RᵀR - I| = {error:.3g}, "
+            f"det = {np.linalg.det(matrix):.6g}): {matrix.tolist()}"
+        )
+    return matrix
+
+
+def forward_kinematics(theta, geometry: ArmGeometry = ArmGeometry()) -> np.ndarray:
+    """The end-effector position p_AE (m) for joint angles θ (rad), Eq. 2.4-2.6.
+
+    Args:
+        theta: (θ1, θ2, θ3) in rad.
+        geometry: the link lengths.
+
+    Returns:
+        p_AE, the end effector E measured from A's origin, expressed in A.
+    """
+    theta1, theta2, theta3 = as_finite_vector(theta, "theta")
+    a1, a2, a3 = geometry.a1, geometry.a2, geometry.a3
+    reach = a2 * math.cos(theta2) + a3 * math.cos(theta2 + theta3)
+    return np.array(
+        [
+            reach * math.cos(theta1),
+            reach * math.sin(theta1),
+            a1 + a2 * math.sin(theta2) + a3 * math.sin(theta2 + theta3),
+        ]
+    )
+
+
+@dataclass(frozen=True)
+class InverseKinematicsResult:
+    """What :func:`inverse_kinematics` found.
+
+    Attributes:
+        theta: joint angles (rad) on the elbow branch θ3 ∈ [0, π].
+        reachable: whether the requested point lies in the workspace shell.
+        p_AE: the point the arm actually reaches at ``theta`` (m, in A): the
+            target itself when reachable, else the closest reachable point.
+    """
+
+    theta: np.ndarray
+    reachable: bool
+    p_AE: np.ndarray
+
+
+def closest_reachable_point(p_AT, geometry: ArmGeometry = ArmGeometry()) -> np.ndarray:
+    """The point of the workspace shell closest to p_AT (m, in A).
+
+    Without joint limits the workspace is the spherical shell between
+    ``inner_radius`` and ``outer_radius`` around the shoulder, so the closest
+    point lies on the ray from the shoulder through the target. A target *at*
+    the shoulder with a non-zero inner radius has no unique closest point;
+    the one along A's +x is returned.
+    """
+    p_AT = as_finite_vector(p_AT, "p_AT")
+    offset = p_AT - geometry.p_AShoulder
+    distance = float(np.linalg.norm(offset))
+    clamped = min(max(distance, geometry.inner_radius), geometry.outer_radius)
+    if clamped == distance:
+        return p_AT.copy()
+    if distance == 0.0:
+        return geometry.p_AShoulder + np.array([clamped, 0.0, 0.0])
+    return geometry.p_AShoulder + offset * (clamped / distance)
+
+
+def inverse_kinematics(
+    p_AT, geometry: ArmGeometry = ArmGeometry(), *, theta1_on_axis: float = 0.0
+) -> InverseKinematicsResult:
+    """Joint angles that put E at the target p_AT, Eq. 2.1-2.3.
+
+    The target is first replaced by :func:`closest_reachable_point` (so an
+    unreachable target gives the arm stretched, or folded, towards it and
+    ``reachable=False``). Then θ1 = atan2(y, x) (Eq. 2.1), θ3 = arccos(·) ∈
+    [0, π] (Eq. 2.3) and θ2 from Eq. 2.2 written with atan2 so that every
+    quadrant comes out right.
+
+    Singular cases, and what this function does there:
+
+    * target on the torsion axis (x = y = 0): θ1 is undefined; it returns
+      ``theta1_on_axis`` (pass the current θ1 to avoid a needless turn).
+    * fully stretched (distance from the shoulder = a2 + a3): θ3 = 0 exactly;
+      the arm is at a kinematic singularity (no radial motion possible) but
+      the solution is unique.
+    * folded (distance = |a2 - a3|): θ3 = π. With a2 = a3 that means E on the
+      shoulder, where θ2 is undefined and 0 is returned.
+
+    Args:
+        p_AT: the target T measured from A's origin, expressed in A (m).
+        geometry: the link lengths.
+        theta1_on_axis: θ1 (rad) to return when the target is on the axis.
+
+    Raises:
+        ValueError: naming the argument when p_AT or theta1_on_axis is not
+            finite or p_AT is not three numbers.
+    """
+    p_AT = as_finite_vector(p_AT, "p_AT")
+    if not math.isfinite(theta1_on_axis):
+        raise ValueError(f"theta1_on_axis must be finite, got {theta1_on_axis!r}")
+    a1, a2, a3 = geometry.a1, geometry.a2, geometry.a3
+
+    offset = p_AT - geometry.p_AShoulder
+    distance = float(np.linalg.norm(offset))
+    slack = _REACH_TOLERANCE * geometry.outer_radius
+    reachable = geometry.inner_radius - slack <= distance <= geometry.outer_radius + slack
+    x, y, z = closest_reachable_point(p_AT, geometry)
+
+    rho = math.hypot(x, y)
+    theta1 = math.atan2(y, x) if rho > _AXIS_TOLERANCE else float(theta1_on_axis)
+    height = z - a1
+    cos_theta3 = (rho**2 + height**2 - a2**2 - a3**2) / (2.0 * a2 * a3)
+    theta3 = math.acos(min(1.0, max(-1.0, cos_theta3)))
+    k1 = a2 + a3 * math.cos(theta3)
+    k2 = a3 * math.sin(theta3)
+    theta2 = math.atan2(height * k1 - rho * k2, rho * k1 + height * k2)
+
+    theta = np.array([theta1, theta2, theta3])
+    return InverseKinematicsResult(
+        theta=theta, reachable=bool(reachable), p_AE=forward_kinematics(theta, geometry)
+    )
+
+
+def _C1(angle: float) -> np.ndarray:
+    c, s = math.cos(angle), math.sin(angle)
+    return np.array([[1.0, 0.0, 0.0], [0.0, c, s], [0.0, -s, c]])
+
+
+def _C2(angle: float) -> np.ndarray:
+    c, s = math.cos(angle), math.sin(angle)
+    return np.array([[c, 0.0, -s], [0.0, 1.0, 0.0], [s, 0.0, c]])
+
+
+def _C3(angle: float) -> np.ndarray:
+    c, s = math.cos(angle), math.sin(angle)
+    return np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def rotation_from_attitude_angles(angles) -> np.ndarray:
+    """R_WS from the 1-2-3 attitude angles (roll, pitch, yaw) in rad.
+
+    Hughes' sequence, Eq. 2.28: C_ba = C3(θ3) C2(θ2) C1(θ1) with a = W and
+    b = S maps W components into S components, so R_WS = C_baᵀ. This is not
+    Drake's RollPitchYaw (R = Rz·Ry·Rx).
+    """
+    theta1, theta2, theta3 = as_finite_vector(angles, "angles")
+    C_SW = _C3(theta3) @ _C2(theta2) @ _C1(theta1)
+    return C_SW.T
+
+
+def attitude_angles(R_WS) -> np.ndarray:
+    """The 1-2-3 attitude angles (roll, pitch, yaw) in rad of R_WS, Eq. 2.29.
+
+    With C = R_WSᵀ: θ2 = asin(C[2,0]) (computed as atan2(C[2,0], hypot(C[2,1],
+    C[2,2])), which is the same angle but well conditioned near ±90°),
+    θ1 = atan2(-C[2,1], C[2,2]), θ3 = atan2(-C[1,0], C[0,0]). Pitch is in
+    [-π/2, π/2], roll and yaw in (-π, π].
+
+    At pitch = ±90° (gimbal lock) only θ1 + θ3 (pitch +90°) or θ1 - θ3
+    (pitch -90°) is defined; this function then returns θ3 = 0 and puts the
+    whole rotation into θ1, so that ``rotation_from_attitude_angles`` of the
+    result still equals R_WS.
+
+    Args:
+        R_WS: a Drake ``RotationMatrix`` or a 3×3 array.
+    """
+    C = as_rotation_matrix(R_WS, "R_WS").T
+    cos_theta2 = math.hypot(C[2, 1], C[2, 2])
+    theta2 = math.atan2(C[2, 0], cos_theta2)
+    if cos_theta2 > _GIMBAL_TOLERANCE:
+        theta1 = math.atan2(-C[2, 1], C[2, 2])
+        theta3 = math.atan2(-C[1, 0], C[0, 0])
+    else:
+        # Eq. 2.29 with c2 = 0: C[1,1] = cos(θ1 ± θ3), C[1,2] = sin(θ1 ± θ3).
+        theta1 = math.atan2(C[1, 2], C[1, 1])
+        theta3 = 0.0
+    return np.array([theta1, theta2, theta3])
+
+
+def target_in_arm_frame(X_WS, p_WT) -> np.ndarray:
+    """The target vector p_AT (m, in A), Eq. 2.39-2.41.
+
+    p_AT = R_WAᵀ (p_WT - p_WA) with R_WA = R_WS and p_WA = p_WS + R_WS p_SA.
+    Evaluated every control period from the measured satellite pose, this is
+    the report's "dynamic correction of positioning errors".
+
+    Args:
+        X_WS: the satellite pose, a Drake ``RigidTransform`` or a 4×4 array.
+        p_WT: the target point T in W (m).
+    """
+    if hasattr(X_WS, "GetAsMatrix4"):
+        X_WS = X_WS.GetAsMatrix4()
+    try:
+        X = np.asarray(X_WS, dtype=float)
+    except (TypeError, ValueError) as error:
+        raise ValueError(f"X_WS must be a 4×4 pose, got {X_WS!r}") from error
+    if X.shape != (4, 4):
+        raise ValueError(f"X_WS must be a 4×4 pose, got shape {X.shape}")
+    R_WS = as_rotation_matrix(X[:3, :3], "X_WS rotation")
+    p_WS = as_finite_vector(X[:3, 3], "X_WS translation")
+    p_WT = as_finite_vector(p_WT, "p_WT")
+    p_WA = p_WS + R_WS @ p_SA
+    return R_WS.T @ (p_WT - p_WA)
