@@ -32,9 +32,7 @@ def build_parser() -> argparse.ArgumentParser:
     model = commands.add_parser(
         "model", help="print the chaser's mass properties and draw it at theta = 0"
     )
-    model.add_argument(
-        "--out", default="runs", help="directory for chaser.png (default: runs/)"
-    )
+    model.add_argument("--out", default="runs", help="directory for chaser.png (default: runs/)")
     model.set_defaults(handler=_model)
     return parser
 

@@ -275,7 +275,13 @@ def attitude_angles(R_WS) -> np.ndarray:
     Args:
         R_WS: a Drake ``RotationMatrix`` or a 3×3 array.
     """
-    C = as_rotation_matrix(R_WS, "R_WS").T
+    return attitude_angles_unchecked(as_rotation_matrix(R_WS, "R_WS"))
+
+
+def attitude_angles_unchecked(R_WS: np.ndarray) -> np.ndarray:
+    """:func:`attitude_angles` of a 3×3 ndarray known to be a rotation (for
+    example one that MultibodyPlant computed): no validation, for hot paths."""
+    C = R_WS.T
     cos_theta2 = math.hypot(C[2, 1], C[2, 2])
     theta2 = math.atan2(C[2, 0], cos_theta2)
     if cos_theta2 > _GIMBAL_TOLERANCE:

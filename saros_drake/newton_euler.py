@@ -137,12 +137,8 @@ class ArmInertia:
     """
 
     masses: tuple[float, float, float] = field(default_factory=_default_masses)
-    coms: tuple[np.ndarray, np.ndarray, np.ndarray] = field(
-        default_factory=_default_coms
-    )
-    inertias: tuple[np.ndarray, np.ndarray, np.ndarray] = field(
-        default_factory=_default_inertias
-    )
+    coms: tuple[np.ndarray, np.ndarray, np.ndarray] = field(default_factory=_default_coms)
+    inertias: tuple[np.ndarray, np.ndarray, np.ndarray] = field(default_factory=_default_inertias)
 
     def __post_init__(self):
         # Check and normalise once, here at the boundary, so the recursion can
@@ -217,8 +213,7 @@ def _link_tables(theta: np.ndarray, geometry: ArmGeometry):
     # Each joint's axis is the same vector in its parent and child frames
     # (the child only turns about it), so ⁱ⁻¹Rᵢ is a rotation by θᵢ about uᵢ.
     rotations = tuple(
-        _rotation_about(axis, angle)
-        for axis, angle in zip(_JOINT_AXES, theta, strict=True)
+        _rotation_about(axis, angle) for axis, angle in zip(_JOINT_AXES, theta, strict=True)
     )
     return rotations, offsets
 
@@ -303,11 +298,7 @@ def arm_inverse_dynamics(
         w = w_parent_in_child + theta_dot[i] * u
         # Eq. 2.20: differentiating Eq. 2.19 in W; the axis u turns with the
         # parent, which is the ω_{i-1} × θ̇ u Coriolis term.
-        w_dot = (
-            R_cp @ w_dot
-            + np.cross(w_parent_in_child, theta_dot[i] * u)
-            + theta_ddot[i] * u
-        )
+        w_dot = R_cp @ w_dot + np.cross(w_parent_in_child, theta_dot[i] * u) + theta_ddot[i] * u
         # Eq. 2.22: the CoM is a point of link i, offset Pc from its origin.
         v_dot_c = np.cross(w_dot, Pc) + np.cross(w, np.cross(w, Pc)) + v_dot
         # Eq. 2.23 (Eq. 2.17 for link i): Newton.
@@ -336,12 +327,7 @@ def arm_inverse_dynamics(
         f = f_child + F[i]
         # Eq. 2.26: moment balance about frame i's origin: the CoM term, the
         # child's torque and the moment of the child's force at its lever.
-        n = (
-            N[i]
-            + n_child
-            + np.cross(inertia.coms[i], F[i])
-            + np.cross(P_child, f_child)
-        )
+        n = N[i] + n_child + np.cross(inertia.coms[i], F[i]) + np.cross(P_child, f_child)
         # The motor supplies only the component along the joint axis; the
         # rest is carried by the bearing.
         tau[i] = n @ _JOINT_AXES[i]

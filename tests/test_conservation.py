@@ -137,18 +137,14 @@ def _build(time_step, *, actuated=True, negative=None):
         cancel = builder.AddSystem(_CancelJoint1Reaction(plant, handles.satellite))
         builder.Connect(plant.get_body_poses_output_port(), cancel.get_input_port(0))
         builder.Connect(torque, cancel.get_input_port(1))
-        builder.Connect(
-            cancel.get_output_port(), plant.get_applied_spatial_force_input_port()
-        )
+        builder.Connect(cancel.get_output_port(), plant.get_applied_spatial_force_input_port())
     elif negative == "thruster_leak":
         leak = ExternallyAppliedSpatialForce()
         leak.body_index = handles.satellite.index()
         leak.p_BoBq_B = np.zeros(3)
         leak.F_Bq_W = SpatialForce(np.zeros(3), np.array([0.01, 0.0, 0.0]))
         source = builder.AddSystem(ConstantValueSource(AbstractValue.Make([leak])))
-        builder.Connect(
-            source.get_output_port(), plant.get_applied_spatial_force_input_port()
-        )
+        builder.Connect(source.get_output_port(), plant.get_applied_spatial_force_input_port())
     elif negative is not None:
         raise ValueError(negative)
     return builder.Build(), plant, handles
@@ -210,8 +206,7 @@ def _report(label, com, dh, dl, dk, wall, *, energy=False):
     # Kinetic energy is reported only where it is conserved (the coast).
     energy_text = f", dK/K {dk:.2e}" if energy else ""
     print(
-        f"\n{label}: CoM {com:.2e} m, dH/H {dh:.2e}, dL/L {dl:.2e}"
-        f"{energy_text}, wall {wall:.2f} s"
+        f"\n{label}: CoM {com:.2e} m, dH/H {dh:.2e}, dL/L {dl:.2e}{energy_text}, wall {wall:.2f} s"
     )
 
 
@@ -236,9 +231,7 @@ def test_discrete_1ms_conserves_com_and_momentum():
 
 def test_coast_conserves_energy_too():
     com, dh, dl, dk, wall = _drifts(0.0, max_step=1 / 64, accuracy=1e-6, actuated=False)
-    _report(
-        "coast, continuous RK3 h<=1/64 s acc 1e-6", com, dh, dl, dk, wall, energy=True
-    )
+    _report("coast, continuous RK3 h<=1/64 s acc 1e-6", com, dh, dl, dk, wall, energy=True)
     bound_com, bound_h, bound_l, bound_k = BOUNDS_COAST
     assert com < bound_com
     assert dh < bound_h
@@ -260,9 +253,7 @@ def test_negative_control_joint_torque_without_reaction_breaks_angular_momentum(
 
 
 def test_negative_control_thruster_leak_breaks_linear_momentum_and_com():
-    com, dh, dl, dk, wall = _drifts(
-        0.0, max_step=1 / 64, accuracy=1e-6, negative="thruster_leak"
-    )
+    com, dh, dl, dk, wall = _drifts(0.0, max_step=1 / 64, accuracy=1e-6, negative="thruster_leak")
     _report("NEGATIVE: 0.01 N leak on the satellite", com, dh, dl, dk, wall)
     # 0.01 N on 580 kg for 120 s: the CoM leaves uniform motion by (F/m) t^2 / 2.
     assert com == pytest.approx(0.5 * 0.01 / 580.0 * T_END**2, rel=1e-6)

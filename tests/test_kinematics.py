@@ -42,9 +42,7 @@ def test_forward_kinematics_hand_values():
         forward_kinematics([0, math.pi / 2, math.pi / 2]), [-1.0, 0.0, 1.5], atol=1e-15
     )
     # Torsion 90° turns the stretched arm to +y.
-    np.testing.assert_allclose(
-        forward_kinematics([math.pi / 2, 0, 0]), [0.0, 2.0, 0.5], atol=1e-15
-    )
+    np.testing.assert_allclose(forward_kinematics([math.pi / 2, 0, 0]), [0.0, 2.0, 0.5], atol=1e-15)
     custom = ArmGeometry(a1=0.3, a2=0.7, a3=0.4)
     np.testing.assert_allclose(forward_kinematics([0, 0, 0], custom), [1.1, 0.0, 0.3])
     assert g.inner_radius == 0.0 and g.outer_radius == 2.0
@@ -53,8 +51,11 @@ def test_forward_kinematics_hand_values():
 def test_inverse_kinematics_round_trips_on_the_elbow_branch():
     for _ in range(500):
         theta = np.array(
-            [rng.uniform(-math.pi, math.pi), rng.uniform(-math.pi / 2, math.pi / 2),
-             rng.uniform(0.01, math.pi - 0.01)]
+            [
+                rng.uniform(-math.pi, math.pi),
+                rng.uniform(-math.pi / 2, math.pi / 2),
+                rng.uniform(0.01, math.pi - 0.01),
+            ]
         )
         p_AE = forward_kinematics(theta)
         result = inverse_kinematics(p_AE)
@@ -90,14 +91,21 @@ def _brute_force_closest(p_AT, geometry, samples=400_000):
     """The reachable point closest to p_AT among a dense random set of joint
     angles: an independent check of the workspace projection."""
     theta = np.column_stack(
-        [rng.uniform(-math.pi, math.pi, samples), rng.uniform(-math.pi, math.pi, samples),
-         rng.uniform(0.0, math.pi, samples)]
+        [
+            rng.uniform(-math.pi, math.pi, samples),
+            rng.uniform(-math.pi, math.pi, samples),
+            rng.uniform(0.0, math.pi, samples),
+        ]
     )
     reach = geometry.a2 * np.cos(theta[:, 1]) + geometry.a3 * np.cos(theta[:, 1] + theta[:, 2])
     points = np.column_stack(
-        [reach * np.cos(theta[:, 0]), reach * np.sin(theta[:, 0]),
-         geometry.a1 + geometry.a2 * np.sin(theta[:, 1])
-         + geometry.a3 * np.sin(theta[:, 1] + theta[:, 2])]
+        [
+            reach * np.cos(theta[:, 0]),
+            reach * np.sin(theta[:, 0]),
+            geometry.a1
+            + geometry.a2 * np.sin(theta[:, 1])
+            + geometry.a3 * np.sin(theta[:, 1] + theta[:, 2]),
+        ]
     )
     distances = np.linalg.norm(points - p_AT, axis=1)
     return float(distances.min())
@@ -107,8 +115,7 @@ def _brute_force_closest(p_AT, geometry, samples=400_000):
     "geometry", [ArmGeometry(), ArmGeometry(a1=0.5, a2=1.0, a3=0.6)], ids=["equal", "unequal"]
 )
 def test_out_of_workspace_targets_go_to_the_closest_reachable_point(geometry):
-    targets = [np.array([5.0, 3.0, 4.0]), np.array([0.0, 0.0, 10.0]),
-               np.array([-3.0, 0.5, -2.0])]
+    targets = [np.array([5.0, 3.0, 4.0]), np.array([0.0, 0.0, 10.0]), np.array([-3.0, 0.5, -2.0])]
     if geometry.inner_radius > 0:
         targets.append(geometry.p_AShoulder + np.array([0.1, -0.1, 0.05]))
     for p_AT in targets:
@@ -119,8 +126,7 @@ def test_out_of_workspace_targets_go_to_the_closest_reachable_point(geometry):
         # The projection is exact; the random search can only be worse.
         assert reached <= best + 1e-12
         assert reached == pytest.approx(best, abs=5e-3)
-        np.testing.assert_allclose(result.p_AE, closest_reachable_point(p_AT, geometry),
-                                   atol=1e-12)
+        np.testing.assert_allclose(result.p_AE, closest_reachable_point(p_AT, geometry), atol=1e-12)
 
 
 def test_singular_cases():
@@ -191,7 +197,8 @@ def test_attitude_angles_are_not_drake_roll_pitch_yaw():
     # Small angles: both are I + θ× to first order (Eq. 2.30 transposed).
     small = np.array([1e-4, -2e-4, 3e-4])
     np.testing.assert_allclose(
-        rotation_from_attitude_angles(small), RollPitchYaw(small).ToRotationMatrix().matrix(),
+        rotation_from_attitude_angles(small),
+        RollPitchYaw(small).ToRotationMatrix().matrix(),
         atol=1e-7,
     )
 

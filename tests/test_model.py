@@ -47,8 +47,9 @@ def test_masses_and_inertias_match_the_spec(chaser):
 def test_inertias_equal_equation_2_16():
     np.testing.assert_allclose(np.diag(box_inertia(500, 2, 2, 2)), [1000 / 3] * 3)
     # link1: 1 m along x, 0.1 x 0.1 across.
-    np.testing.assert_allclose(np.diag(box_inertia(20, 1, 0.1, 0.1)),
-                               [20 * 0.02 / 12, 20 * 1.01 / 12, 20 * 1.01 / 12])
+    np.testing.assert_allclose(
+        np.diag(box_inertia(20, 1, 0.1, 0.1)), [20 * 0.02 / 12, 20 * 1.01 / 12, 20 * 1.01 / 12]
+    )
     # link0: 0.5 m along its torsion axis: the length-axis moment is Izz.
     np.testing.assert_allclose(np.diag(box_inertia(40, 0.5, 1, 1)), [80 / 12, 50 / 12, 50 / 12])
     with pytest.raises(ValueError, match="width"):
@@ -63,9 +64,8 @@ def test_parallel_axis_equation_2_15_against_drake(chaser):
         M = body.default_spatial_inertia()
         I_Bcm = M.Shift(M.get_com()).CalcRotationalInertia().CopyToFullMatrix3()
         p_BoBcm = M.get_com()
-        I_Bo = parallel_axis(I_Bcm, M.get_mass(), -(-p_BoBcm))
-        np.testing.assert_allclose(I_Bo, M.CalcRotationalInertia().CopyToFullMatrix3(),
-                                   atol=1e-12)
+        I_Bo = parallel_axis(I_Bcm, M.get_mass(), p_BoBcm)
+        np.testing.assert_allclose(I_Bo, M.CalcRotationalInertia().CopyToFullMatrix3(), atol=1e-12)
     with pytest.raises(ValueError, match="p_AC"):
         parallel_axis(np.eye(3), 1.0, [0, math.nan, 0])
 
@@ -82,8 +82,9 @@ def test_ensemble_centre_of_mass_at_zero(chaser):
     coms = np.array([[0, 0, 0], [0, 0, 1.25], [0.5, 0, 1.5], [1.5, 0, 1.5]])
     inertias = [np.diag(SPEC[n][2]) for n in ("satellite", "link0", "link1", "link2")]
     com = np.average(coms, axis=0, weights=masses)
-    expected = sum(parallel_axis(I, m, c - com) for I, m, c in zip(inertias, masses, coms,
-                                                                    strict=True))
+    expected = sum(
+        parallel_axis(I_cm, m, c - com) for I_cm, m, c in zip(inertias, masses, coms, strict=True)
+    )
     np.testing.assert_allclose(summary.inertia_about_com_S, expected, rtol=1e-6)
     assert summary.workspace_radii == (0.0, 2.0)
 
@@ -148,9 +149,20 @@ def test_models_ship_inside_the_wheel(tmp_path):
 
     wheel_dir = tmp_path / "wheel"
     built = subprocess.run(
-        [sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "-q",
-         "-w", str(wheel_dir), str(models_dir().parent)],
-        capture_output=True, text=True,
+        [
+            sys.executable,
+            "-m",
+            "pip",
+            "wheel",
+            "--no-deps",
+            "--no-build-isolation",
+            "-q",
+            "-w",
+            str(wheel_dir),
+            str(models_dir().parent),
+        ],
+        capture_output=True,
+        text=True,
     )
     assert built.returncode == 0, built.stderr
     (wheel,) = wheel_dir.glob("saros_drake-*.whl")
@@ -165,7 +177,10 @@ def test_models_ship_inside_the_wheel(tmp_path):
         "print(saros_drake.__file__); print(m.models_dir()); print(p.num_bodies())"
     )
     run = subprocess.run(
-        [sys.executable, "-c", probe], cwd=tmp_path, capture_output=True, text=True,
+        [sys.executable, "-c", probe],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
         env={"PYTHONPATH": str(unpacked), "PATH": "/usr/bin:/bin"},
     )
     assert run.returncode == 0, run.stderr

@@ -41,9 +41,7 @@ SATELLITE_MASS = 500.0
 SATELLITE_INERTIA = np.eye(3) * 500.0 * (2.0**2 + 2.0**2) / 12.0
 LINK_MASSES = (40.0, 20.0, 20.0)
 LINK_COMS = ((0.0, 0.0, 0.25), (0.5, 0.0, 0.0), (0.5, 0.0, 0.0))
-ROD_INERTIA = np.diag(
-    [20 * (0.01 + 0.01) / 12, 20 * (1 + 0.01) / 12, 20 * (1 + 0.01) / 12]
-)
+ROD_INERTIA = np.diag([20 * (0.01 + 0.01) / 12, 20 * (1 + 0.01) / 12, 20 * (1 + 0.01) / 12])
 LINK_INERTIAS = (
     np.diag([40 * (1 + 0.25) / 12, 40 * (1 + 0.25) / 12, 40 * (1 + 1) / 12]),
     ROD_INERTIA,
@@ -242,9 +240,7 @@ def test_against_drake_inverse_dynamics(chaser, numbers):
         )
         worst["moment"] = max(
             worst["moment"],
-            assert_close(
-                ne.torque_on_satellite_S, arm_torque_S, "torque So", tolerance
-            ),
+            assert_close(ne.torque_on_satellite_S, arm_torque_S, "torque So", tolerance),
         )
         # The moment about A is the same load shifted back from So to A.
         assert_close(
@@ -292,9 +288,7 @@ def test_against_drake_reaction_forces():
         applied_port.FixValue(context, base_only)
 
         derivatives = plant.EvalTimeDerivatives(context).CopyToVector()
-        assert_close(
-            derivatives[plant.num_positions() :], vdot, "forward dynamics vdot"
-        )
+        assert_close(derivatives[plant.num_positions() :], vdot, "forward dynamics vdot")
 
         # F_CJc_Jc: on the child (link0) at Jc, in Jc. The arm pushes the
         # satellite with its negation; shift it to So and re-express in S.
@@ -309,12 +303,8 @@ def test_against_drake_reaction_forces():
         worst = max(
             worst,
             assert_close(ne.force_on_satellite_S, force_S, "reaction force"),
-            assert_close(
-                ne.torque_on_satellite_A_S, torque_Jc_S, "reaction torque at A"
-            ),
-            assert_close(
-                ne.torque_on_satellite_S, torque_So_S, "reaction torque at So"
-            ),
+            assert_close(ne.torque_on_satellite_A_S, torque_Jc_S, "reaction torque at A"),
+            assert_close(ne.torque_on_satellite_S, torque_So_S, "reaction torque at So"),
         )
     print(f"max |NE - Drake reaction| over 20 states: {worst:.3g}")
 
@@ -422,9 +412,7 @@ def test_default_inertia_is_the_spec():
         np.testing.assert_array_equal(com, expected)
     for matrix, expected in zip(inertia.inertias, LINK_INERTIAS, strict=True):
         np.testing.assert_allclose(matrix, expected, rtol=1e-15, atol=0.0)
-    np.testing.assert_allclose(
-        np.diag(inertia.inertias[0]), [4.16667, 4.16667, 6.66667], atol=5e-6
-    )
+    np.testing.assert_allclose(np.diag(inertia.inertias[0]), [4.16667, 4.16667, 6.66667], atol=5e-6)
     np.testing.assert_allclose(
         np.diag(inertia.inertias[1]), [0.0333333, 1.683333, 1.683333], atol=5e-7
     )
@@ -454,9 +442,7 @@ def test_torsion_acceleration_of_straight_arm(theta1):
         + parallel_axis(ROD_INERTIA, 20.0, [0.5, 0.0, 0.5])[2, 2]
         + parallel_axis(ROD_INERTIA, 20.0, [1.5, 0.0, 0.5])[2, 2]
     )
-    assert I_axis == pytest.approx(
-        6.666667 + (1.683333 + 5.0) + (1.683333 + 45.0), abs=1e-5
-    )
+    assert I_axis == pytest.approx(6.666667 + (1.683333 + 5.0) + (1.683333 + 45.0), abs=1e-5)
     result = arm_inverse_dynamics([theta1, 0.0, 0.0], [0, 0, 0], [theta_ddot1, 0, 0])
     assert_close(result.joint_torques, [I_axis * theta_ddot1, 0.0, 0.0], "τ")
     # The link CoMs at radii 0.5 and 1.5 accelerate tangentially (along

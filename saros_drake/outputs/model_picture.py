@@ -51,9 +51,7 @@ def chaser_summary(theta=(0.0, 0.0, 0.0)) -> ChaserSummary:
         joint.set_angle(context, angle)
     com_W = plant.CalcCenterOfMassPositionInWorld(context)
     frame_S = handles.satellite.body_frame()
-    M_SScm_S = plant.CalcSpatialInertia(
-        context, frame_S, [body.index() for body in handles.bodies]
-    )
+    M_SScm_S = plant.CalcSpatialInertia(context, frame_S, [body.index() for body in handles.bodies])
     p_SScm = M_SScm_S.get_com()
     inertia = M_SScm_S.Shift(p_SScm).CalcRotationalInertia().CopyToFullMatrix3()
     geometry = ArmGeometry()
@@ -80,17 +78,13 @@ def format_summary(summary: ChaserSummary) -> str:
     for row in summary.inertia_about_com_S:
         lines.append("    [" + "  ".join(f"{x:10.4f}" for x in row) + "]")
     inner, outer = summary.workspace_radii
-    lines.append(
-        f"  workspace: shell around the shoulder, radii {inner:g} m to {outer:g} m"
-    )
+    lines.append(f"  workspace: shell around the shoulder, radii {inner:g} m to {outer:g} m")
     return "\n".join(lines)
 
 
 def _box_faces(size, X):
     half = np.asarray(size) / 2.0
-    corners = np.array(
-        [[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)]
-    ) * half
+    corners = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)]) * half
     corners = (X.rotation().matrix() @ corners.T).T + X.translation()
     quads = [(0, 1, 3, 2), (4, 5, 7, 6), (0, 1, 5, 4), (2, 3, 7, 6), (0, 2, 6, 4), (1, 3, 7, 5)]
     return [corners[list(q)] for q in quads]
@@ -103,8 +97,10 @@ def _cylinder_faces(radius, length, X, sides=16):
     top = np.column_stack([ring, np.full(sides, length / 2)])
     R, p = X.rotation().matrix(), X.translation()
     bottom, top = (R @ bottom.T).T + p, (R @ top.T).T + p
-    faces = [np.array([bottom[i], bottom[(i + 1) % sides], top[(i + 1) % sides], top[i]])
-             for i in range(sides)]
+    faces = [
+        np.array([bottom[i], bottom[(i + 1) % sides], top[(i + 1) % sides], top[i]])
+        for i in range(sides)
+    ]
     return faces + [bottom, top]
 
 
@@ -173,4 +169,3 @@ def draw_chaser(path: Path, theta=(0.0, 0.0, 0.0)) -> Path:
     figure.savefig(path)
     plt.close(figure)
     return path
-

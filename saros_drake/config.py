@@ -1,0 +1,450 @@
+"""The configuration tree of a SAROS run, loaded from YAML with field-level errors.
+
+Every field carries its unit. Lists are per axis (x, y, z of S) or per joint
+(joint1, joint2, joint3). Builders read a config and never write into it.
+Load with :func:`load_config` (a scenario file) or build one in code.
+
+Periods are chosen exact in binary (1/16 s rather than 0.06 s) so that the
+event schedules of the controllers and the logger never drift apart.
+"""
+
+import dataclasses
+import math
+import typing
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import yaml
+from pydrake.common.yaml import yaml_load, yaml_load_typed
+
+
+class ConfigError(ValueError):
+    """A scenario or config that cannot be run; the message names the source,
+    the field and the value."""
+
+
+@dataclass
+class AttitudeControlConfig:
+    """The satellite's attitude PID (Eq. 2.27) and its actuators.
+
+    The error is the rotation vector from the measured attitude S to the
+    commanded one C, expressed in S; the derivative term acts on the measured
+    angular velocity w_WS_S (no derivative kick on command steps).
+
+    Defaults, tuned on the full chaser (ensemble ≈ 470/520/390 kg·m²): kp 45
+    and kd 280 put a well-damped pair of poles near 0.3 rad/s; ki is kept at
+    0.1 because with integral action the time integral of the error over a
+    step response is zero, so the area the PD part builds up comes back as
+    overshoot through a slow pole: ki = 1 gives 11 % overshoot and 92 s settling, ki = 0.1 gives
+    1.4 % and 16 s (2 % band) for a 10° step, peak torque 7.9 N·m. With
+    the integral confined to errors within ``integral_band`` (0.5°) the
+    10/-5/15° maneuver overshoots 0.4 % and, reached while the arm moves,
+    ends within 1e-4 rad of its command 60 s later (without the band the
+    integral wound up during the reach leaves 3e-3 rad for minutes).
+    """
+
+    #: Sample period of the controller (s).
+    period: float = 1.0 / 16.0
+    #: Proportional gain per axis of S (N·m/rad).
+    kp: list[float] = field(default_factory=lambda: [45.0, 45.0, 45.0])
+    #: Integral gain per axis (N·m/(rad·s)).
+    ki: list[float] = field(default_factory=lambda: [0.1, 0.1, 0.1])
+    #: Derivative gain per axis, on the measured rate (N·m·s/rad).
+    kd: list[float] = field(default_factory=lambda: [280.0, 280.0, 280.0])
+    #: Actuator saturation per axis (N·m): |torque| never exceeds this.
+    torque_limit: list[float] = field(default_factory=lambda: [20.0, 20.0, 20.0])
+    #: Anti-windup clamp of the integral of the error per axis (rad·s).
+    integral_limit: list[float] = field(default_factory=lambda: [2.0, 2.0, 2.0])
+    #: The integral only accumulates on axes whose error is within this band
+    #: (rad): it trims what is left near the command, not the maneuver.
+    integral_band: list[float] = field(default_factory=lambda: [0.0087, 0.0087, 0.0087])
+
+
+@dataclass
+class JointTrajectoryConfig:
+    """The ruckig joint trajectory generator and the joint position limits."""
+
+    #: Sample period of the generator (s).
+    period: float = 1.0 / 16.0
+    #: Per-joint velocity limit (rad/s).
+    max_velocity: list[float] = field(default_factory=lambda: [0.1, 0.1, 0.1])
+    #: Per-joint acceleration limit (rad/s²).
+    max_acceleration: list[float] = field(default_factory=lambda: [0.05, 0.05, 0.05])
+    #: Per-joint jerk limit (rad/s³).
+    max_jerk: list[float] = field(default_factory=lambda: [0.1, 0.1, 0.1])
+    #: Lower joint position limits (rad).
+    min_position: list[float] = field(default_factory=lambda: [-math.pi, -math.pi / 6.0, 0.0])
+    #: Upper joint position limits (rad).
+    max_position: list[float] = field(default_factory=lambda: [math.pi, math.pi, math.pi])
+    #: Recompute p_AT from the current satellite pose every period (Eq.
+    #: 2.39-2.41, the report's dynamic correction). False freezes p_AT at the
+    #: moment the robot is switched on.
+    dynamic_correction: bool = True
+
+
+@dataclass
+class JointServoConfig:
+    """The joint servo: a continuous PID per joint (Drake's C++ PidController)
+    tracking the desired joint state, its torque clipped to ``torque_limit``."""
+
+    #: Proportional gain per joint (N·m/rad).
+    kp: list[float] = field(default_factory=lambda: [400.0, 400.0, 400.0])
+    #: Integral gain per joint (N·m/(rad·s)).
+    ki: list[float] = field(default_factory=lambda: [40.0, 40.0, 40.0])
+    #: Derivative gain per joint (N·m·s/rad).
+    kd: list[float] = field(default_factory=lambda: [300.0, 300.0, 300.0])
+    #: Torque limit per joint (N·m).
+    torque_limit: list[float] = field(default_factory=lambda: [100.0, 100.0, 100.0])
+
+
+@dataclass
+class PlantConfig:
+    """The MultibodyPlant and its integration."""
+
+    #: 0 for a continuous-time plant (error-controlled integration); > 0 for
+    #: a discrete plant with this step (s).
+    time_step: float = 0.0
+    #: Integration scheme for a continuous plant (Drake SimulatorConfig name).
+    integration_scheme: str = "runge_kutta3"
+    #: Largest integrator step (s); the controllers' periods bound it anyway.
+    max_step_size: float = 1.0 / 16.0
+    #: Integrator accuracy (relative) for error-controlled schemes.
+    accuracy: float = 1e-6
+
+
+@dataclass
+class InitialState:
+    """Where the run starts."""
+
+    #: Satellite attitude as 1-2-3 angles (roll, pitch, yaw) of R_WS (rad).
+    attitude: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
+    #: Satellite CoM position p_WS in W (m).
+    position_W: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
+    #: Satellite angular velocity w_WS_S (rad/s, in S).
+    angular_velocity_S: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
+    #: Satellite CoM velocity v_WS_W (m/s, in W).
+    velocity_W: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
+    #: Joint angles θ (rad).
+    joint_positions: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
+
+
+@dataclass
+class TargetConfig:
+    """The target satellite, drawn in Meshcat; its handle is the default T."""
+
+    #: Pose of the target body: position in W (m) ...
+    position_W: list[float] = field(default_factory=lambda: [3.0, 0.0, 1.5])
+    #: ... and its 1-2-3 attitude angles (rad).
+    attitude: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
+
+
+@dataclass
+class Event:
+    """One step of a scenario's timeline; unset fields keep their value."""
+
+    #: Time of the event (s).
+    time: float = 0.0
+    #: Switch the satellite's attitude control (propulsion) on or off.
+    satellite_control: bool | None = None
+    #: New commanded attitude, 1-2-3 angles (rad).
+    attitude_command: list[float] | None = None
+    #: Switch the robot (joint trajectory generator) on or off.
+    robot: bool | None = None
+    #: New target point p_WT (m, in W).
+    target_position_W: list[float] | None = None
+    #: What this step is for, for the protocol.
+    note: str = ""
+
+
+@dataclass
+class Criterion:
+    """A pass criterion: a metric of a logged signal compared to a threshold.
+
+    Metrics over the samples with ``start <= t <= end`` (``end`` unset = the
+    end of the run), of the chosen components (empty = all), after
+    subtracting ``reference`` (another logged signal) if set:
+
+    * ``max_abs``: max |x|;
+    * ``final_abs``: max |x| at the last sample of the window;
+    * ``max_change``: max |x(t) - x(start)|;
+    * ``final_change``: max |x(end) - x(start)|;
+    * ``max_norm``/``final_norm``: the Euclidean norm over components,
+      maximum over the window or at its end;
+    * ``max_norm_change``: max ‖x(t) - x(start)‖;
+    * ``overshoot``: with ``reference`` (not subtracted then), the largest
+      fraction by which a component passes the reference's final value,
+      relative to its step from the window's first sample.
+    """
+
+    name: str = ""
+    signal: str = ""
+    metric: str = "max_abs"
+    threshold: float = 0.0
+    #: "<=" (pass when the measure is at most the threshold) or ">=".
+    comparison: str = "<="
+    reference: str = ""
+    components: list[int] = field(default_factory=list)
+    start: float = 0.0
+    end: float | None = None
+    #: The report's claim this criterion makes measurable.
+    description: str = ""
+
+
+@dataclass
+class ScenarioConfig:
+    """A scenario: the test-plan step it plays and how it is judged."""
+
+    name: str = "unnamed"
+    #: One line for `saros list`.
+    description: str = ""
+    #: Simulated duration (s).
+    duration: float = 60.0
+    #: Period of the log (s).
+    log_period: float = 1.0 / 16.0
+    events: list[Event] = field(default_factory=list)
+    criteria: list[Criterion] = field(default_factory=list)
+
+
+@dataclass
+class SarosConfig:
+    """Everything one run needs."""
+
+    plant: PlantConfig = field(default_factory=PlantConfig)
+    attitude_control: AttitudeControlConfig = field(default_factory=AttitudeControlConfig)
+    joint_trajectory: JointTrajectoryConfig = field(default_factory=JointTrajectoryConfig)
+    joint_servo: JointServoConfig = field(default_factory=JointServoConfig)
+    initial_state: InitialState = field(default_factory=InitialState)
+    target: TargetConfig = field(default_factory=TargetConfig)
+    scenario: ScenarioConfig = field(default_factory=ScenarioConfig)
+
+
+METRICS = (
+    "max_abs",
+    "final_abs",
+    "max_change",
+    "final_change",
+    "max_norm",
+    "final_norm",
+    "max_norm_change",
+    "overshoot",
+)
+
+
+def load_config(path: str | Path) -> SarosConfig:
+    """Reads a scenario YAML file into a validated :class:`SarosConfig`.
+
+    Raises:
+        ConfigError: naming the file, the field and the value, for a missing
+            file, bad YAML, an unknown key, a wrong type, a non-finite number
+            or an impossible limit.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise ConfigError(f"{path}: no such scenario file")
+    try:
+        raw = yaml_load(filename=str(path))
+    except yaml.YAMLError as error:
+        message = " ".join(str(error).split())
+        raise ConfigError(f"{path}: not valid YAML: {message}") from None
+    if raw is None:
+        raw = {}
+    _check_types(raw, SarosConfig, "", str(path))
+    try:
+        config = yaml_load_typed(filename=str(path), schema=SarosConfig, defaults=SarosConfig())
+    except (RuntimeError, ValueError, TypeError, SystemExit) as error:
+        # yaml_load_typed names unknown keys; keep its message whole.
+        message = " ".join(str(error).split())
+        raise ConfigError(f"{path}: {message}") from None
+    validate_config(config, source=str(path))
+    return config
+
+
+def _check_types(raw, schema, where: str, source: str):
+    """Names the first field whose YAML value has the wrong type.
+
+    yaml_load_typed rejects such values too, but without naming the field.
+    """
+    label = where or "the document"
+    if dataclasses.is_dataclass(schema):
+        if not isinstance(raw, dict):
+            raise ConfigError(f"{source}: {label} must be a mapping, got {raw!r}")
+        hints = typing.get_type_hints(schema)
+        for key, value in raw.items():
+            if key not in hints:
+                known = ", ".join(hints)
+                raise ConfigError(
+                    f"{source}: unknown key {f'{where}.' if where else ''}{key} "
+                    f"(known keys: {known})"
+                )
+            _check_types(value, hints[key], f"{where}.{key}" if where else key, source)
+        return
+    origin = typing.get_origin(schema)
+    arguments = typing.get_args(schema)
+    if origin in (typing.Union, getattr(__import__("types"), "UnionType", None)):
+        if raw is None and type(None) in arguments:
+            return
+        (inner,) = [argument for argument in arguments if argument is not type(None)]
+        _check_types(raw, inner, where, source)
+    elif origin is list:
+        if not isinstance(raw, list):
+            raise ConfigError(f"{source}: {label} must be a list, got {raw!r}")
+        for index, item in enumerate(raw):
+            _check_types(item, arguments[0], f"{where}[{index}]", source)
+    elif schema is float:
+        if isinstance(raw, bool) or not isinstance(raw, int | float):
+            raise ConfigError(f"{source}: {label} must be a number, got {raw!r}")
+    elif schema is int:
+        if isinstance(raw, bool) or not isinstance(raw, int):
+            raise ConfigError(f"{source}: {label} must be an integer, got {raw!r}")
+    elif schema is bool:
+        if not isinstance(raw, bool):
+            raise ConfigError(f"{source}: {label} must be true or false, got {raw!r}")
+    elif schema is str:
+        if not isinstance(raw, str):
+            raise ConfigError(f"{source}: {label} must be a string, got {raw!r}")
+
+
+def _check_finite(value, where: str, source: str):
+    if isinstance(value, bool):
+        return
+    if isinstance(value, float | int) and not math.isfinite(value):
+        raise ConfigError(f"{source}: {where} must be finite, got {value!r}")
+
+
+def _walk(value, where: str, source: str):
+    """Checks every number of a config for finiteness."""
+    if dataclasses.is_dataclass(value):
+        for item in dataclasses.fields(value):
+            _walk(getattr(value, item.name), f"{where}.{item.name}" if where else item.name, source)
+    elif isinstance(value, list):
+        for index, item in enumerate(value):
+            _walk(item, f"{where}[{index}]", source)
+    else:
+        _check_finite(value, where, source)
+
+
+def _sized(values, size: int, where: str, source: str, *, positive: bool = False):
+    if len(values) != size:
+        raise ConfigError(f"{source}: {where} needs {size} values, got {len(values)}: {values}")
+    if positive:
+        for index, value in enumerate(values):
+            if value <= 0.0:
+                raise ConfigError(f"{source}: {where}[{index}] must be > 0, got {value!r}")
+
+
+def _non_negative(values, where: str, source: str):
+    for index, value in enumerate(values):
+        if value < 0.0:
+            raise ConfigError(f"{source}: {where}[{index}] must be >= 0, got {value!r}")
+
+
+def validate_config(config: SarosConfig, source: str = "config") -> SarosConfig:
+    """Checks ``config`` for everything a run cannot survive; returns it.
+
+    Raises:
+        ConfigError: naming ``source``, the field and the value.
+    """
+    _walk(config, "", source)
+    plant = config.plant
+    if plant.time_step < 0.0:
+        raise ConfigError(f"{source}: plant.time_step must be >= 0 s, got {plant.time_step!r}")
+    if plant.max_step_size <= 0.0:
+        raise ConfigError(
+            f"{source}: plant.max_step_size must be > 0 s, got {plant.max_step_size!r}"
+        )
+    if not 0.0 < plant.accuracy < 1.0:
+        raise ConfigError(f"{source}: plant.accuracy must be in (0, 1), got {plant.accuracy!r}")
+
+    attitude = config.attitude_control
+    if attitude.period <= 0.0:
+        raise ConfigError(
+            f"{source}: attitude_control.period must be > 0 s, got {attitude.period!r}"
+        )
+    for name in ("kp", "ki", "kd"):
+        _sized(getattr(attitude, name), 3, f"attitude_control.{name}", source)
+        _non_negative(getattr(attitude, name), f"attitude_control.{name}", source)
+    _sized(attitude.torque_limit, 3, "attitude_control.torque_limit", source, positive=True)
+    for name in ("integral_limit", "integral_band"):
+        _sized(getattr(attitude, name), 3, f"attitude_control.{name}", source)
+        _non_negative(getattr(attitude, name), f"attitude_control.{name}", source)
+
+    trajectory = config.joint_trajectory
+    if trajectory.period <= 0.0:
+        raise ConfigError(
+            f"{source}: joint_trajectory.period must be > 0 s, got {trajectory.period!r}"
+        )
+    for name in ("max_velocity", "max_acceleration", "max_jerk"):
+        _sized(getattr(trajectory, name), 3, f"joint_trajectory.{name}", source, positive=True)
+    _sized(trajectory.min_position, 3, "joint_trajectory.min_position", source)
+    _sized(trajectory.max_position, 3, "joint_trajectory.max_position", source)
+    for index, (low, high) in enumerate(
+        zip(trajectory.min_position, trajectory.max_position, strict=True)
+    ):
+        if not low < high:
+            raise ConfigError(
+                f"{source}: joint_trajectory.min_position[{index}] = {low!r} must be below "
+                f"max_position[{index}] = {high!r}"
+            )
+
+    servo = config.joint_servo
+    for name in ("kp", "ki", "kd"):
+        _sized(getattr(servo, name), 3, f"joint_servo.{name}", source)
+        _non_negative(getattr(servo, name), f"joint_servo.{name}", source)
+    _sized(servo.torque_limit, 3, "joint_servo.torque_limit", source, positive=True)
+
+    initial = config.initial_state
+    for name in ("attitude", "position_W", "angular_velocity_S", "velocity_W", "joint_positions"):
+        _sized(getattr(initial, name), 3, f"initial_state.{name}", source)
+    for index, (value, low, high) in enumerate(
+        zip(initial.joint_positions, trajectory.min_position, trajectory.max_position, strict=True)
+    ):
+        if not low <= value <= high:
+            raise ConfigError(
+                f"{source}: initial_state.joint_positions[{index}] = {value!r} is outside "
+                f"the joint limits [{low!r}, {high!r}]"
+            )
+    _sized(config.target.position_W, 3, "target.position_W", source)
+    _sized(config.target.attitude, 3, "target.attitude", source)
+
+    scenario = config.scenario
+    if scenario.duration <= 0.0:
+        raise ConfigError(f"{source}: scenario.duration must be > 0 s, got {scenario.duration!r}")
+    if scenario.log_period <= 0.0:
+        raise ConfigError(
+            f"{source}: scenario.log_period must be > 0 s, got {scenario.log_period!r}"
+        )
+    previous = -math.inf
+    for index, event in enumerate(scenario.events):
+        where = f"scenario.events[{index}]"
+        if not 0.0 <= event.time <= scenario.duration:
+            raise ConfigError(
+                f"{source}: {where}.time = {event.time!r} is outside the run "
+                f"[0, {scenario.duration!r}] s"
+            )
+        if event.time < previous:
+            raise ConfigError(
+                f"{source}: {where}.time = {event.time!r} is before the previous event "
+                f"({previous!r} s); events must be in time order"
+            )
+        previous = event.time
+        if event.attitude_command is not None:
+            _sized(event.attitude_command, 3, f"{where}.attitude_command", source)
+        if event.target_position_W is not None:
+            _sized(event.target_position_W, 3, f"{where}.target_position_W", source)
+    for index, criterion in enumerate(scenario.criteria):
+        where = f"scenario.criteria[{index}]"
+        if not criterion.name:
+            raise ConfigError(f"{source}: {where}.name is empty")
+        if criterion.metric not in METRICS:
+            raise ConfigError(
+                f"{source}: {where}.metric = {criterion.metric!r} is not one of {list(METRICS)}"
+            )
+        if criterion.comparison not in ("<=", ">="):
+            raise ConfigError(
+                f"{source}: {where}.comparison = {criterion.comparison!r} must be '<=' or '>='"
+            )
+        if criterion.end is not None and criterion.end < criterion.start:
+            raise ConfigError(
+                f"{source}: {where}.end = {criterion.end!r} is before start = {criterion.start!r}"
+            )
+    return config

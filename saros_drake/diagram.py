@@ -1,0 +1,326 @@
+"""The SAROS diagram: the chaser plant and its controllers, as reusable API.
+
+``add_saros(builder, config)`` adds everything to a caller's builder and
+returns the ports below; ``make_saros_diagram(config)`` returns a Diagram that
+exports them under the same names. A scenario run wires the sequencer to the
+inputs; a larger GNC diagram wires its own systems instead.
+
+Exported ports (the stable API; sizes, units, frames):
+
+========================================  ====  =========================================
+input                                     size  meaning
+========================================  ====  =========================================
+``attitude_command``                      3     commanded attitude, 1-2-3 angles of R_WC (rad)
+``attitude_feedforward_torque``           3     added to the PID torque before saturation
+                                                (N·m, in S); zero when unconnected
+``target_position_W``                     3     target point p_WT (m, in W)
+``satellite_control_enable``              1     > 0.5: attitude control (propulsion) on
+``robot_enable``                          1     > 0.5: robot (trajectory generator) on
+========================================  ====  =========================================
+
+========================================  ====  =========================================
+output                                    size  meaning
+========================================  ====  =========================================
+``chaser_pose``                           -     RigidTransform X_WS (abstract)
+``attitude_angles``                       3     1-2-3 angles of R_WS (rad)
+``satellite_angular_velocity``            3     w_WS_S (rad/s, in S)
+``actuator_torque``                       3     attitude actuator torque (N·m, in S)
+``robot_torque_on_satellite``             3     arm's torque on the satellite about its CoM
+                                                through joint1 (N·m, in S)
+``robot_force_on_satellite``              3     arm's force on the satellite (N, in S)
+``joint_positions``                       3     measured θ (rad)
+``joint_velocities``                      3     measured θ̇ (rad/s)
+``joint_accelerations``                   3     measured θ̈ (rad/s²)
+``desired_joint_positions``               3     ruckig's θ_d (rad)
+``desired_joint_velocities``              3     ruckig's θ̇_d (rad/s)
+``desired_joint_accelerations``           3     ruckig's θ̈_d (rad/s²)
+``joint_torques``                         3     servo torque applied at the joints (N·m)
+``end_effector_position_W``               3     p_WE (m, in W)
+``distance_error``                        1     |p_WE - p_WT| (m)
+``target_reachable``                      1     1 when the last target was reachable
+``ensemble_com_W``                        3     ensemble CoM (m, in W)
+``ensemble_inertia_S``                    9     ensemble inertia about its CoM, in S,
+                                                row-major (kg·m²)
+``plant_state``                           19    the plant's state [q; v] (Drake order)
+========================================  ====  =========================================
+"""
+
+import copy
+from dataclasses import dataclass
+
+import numpy as np
+from pydrake.geometry import Meshcat, MeshcatVisualizer, MeshcatVisualizerParams, SceneGraph
+from pydrake.math import RigidTransform, RotationMatrix
+from pydrake.multibody.math import SpatialVelocity
+from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, MultibodyPlant
+from pydrake.systems.controllers import PidController
+from pydrake.systems.framework import (
+    Context,
+    Diagram,
+    DiagramBuilder,
+    InputPort,
+    OutputPort,
+)
+from pydrake.systems.primitives import MatrixGain, PassThrough, Saturation
+
+from saros_drake.config import InitialState, SarosConfig, validate_config
+from saros_drake.kinematics import rotation_from_attitude_angles
+from saros_drake.model import ChaserHandles, TargetHandles, add_chaser, add_target
+from saros_drake.systems.attitude_pid import AttitudePid
+from saros_drake.systems.joint_trajectory import JointTrajectoryGenerator
+from saros_drake.systems.monitors import ChaserMonitor
+
+INPUT_NAMES = (
+    "attitude_command",
+    "attitude_feedforward_torque",
+    "target_position_W",
+    "satellite_control_enable",
+    "robot_enable",
+)
+OUTPUT_NAMES = (
+    "chaser_pose",
+    "attitude_angles",
+    "satellite_angular_velocity",
+    "actuator_torque",
+    "robot_torque_on_satellite",
+    "robot_force_on_satellite",
+    "joint_positions",
+    "joint_velocities",
+    "joint_accelerations",
+    "desired_joint_positions",
+    "desired_joint_velocities",
+    "desired_joint_accelerations",
+    "joint_torques",
+    "end_effector_position_W",
+    "distance_error",
+    "target_reachable",
+    "ensemble_com_W",
+    "ensemble_inertia_S",
+    "plant_state",
+)
+
+
+@dataclass(frozen=True)
+class Saros:
+    """What :func:`add_saros` put into the builder."""
+
+    config: SarosConfig
+    plant: MultibodyPlant
+    scene_graph: SceneGraph
+    chaser: ChaserHandles
+    target: TargetHandles
+    attitude_pid: AttitudePid
+    joint_trajectory: JointTrajectoryGenerator
+    monitor: ChaserMonitor
+    inputs: dict[str, InputPort]
+    outputs: dict[str, OutputPort]
+
+    def set_initial_state(self, root_context: Context) -> None:
+        """Writes ``config.initial_state`` (pose, velocities, joint angles)
+        into the plant's part of ``root_context``, the root context of
+        the outermost diagram that holds these systems."""
+        set_initial_state(
+            self.plant,
+            self.chaser,
+            self.config.initial_state,
+            self.plant.GetMyMutableContextFromRoot(root_context),
+        )
+
+
+def _selector(rows: list[int], size: int) -> np.ndarray:
+    selection = np.zeros((len(rows), size))
+    selection[np.arange(len(rows)), rows] = 1.0
+    return selection
+
+
+def add_saros(
+    builder: DiagramBuilder, config: SarosConfig, meshcat: Meshcat | None = None
+) -> Saros:
+    """Adds the chaser plant, its controllers and monitors to ``builder``.
+
+    ``config`` is validated and copied; the builder never writes into it.
+    The returned ``inputs`` must be connected by the caller (except
+    ``attitude_feedforward_torque``, which may stay open); ``outputs`` are
+    free to use.
+    """
+    config = validate_config(copy.deepcopy(config))
+    plant, scene_graph = AddMultibodyPlantSceneGraph(builder, time_step=config.plant.time_step)
+    plant.set_name("plant")
+    chaser = add_chaser(plant)
+    X_WT = RigidTransform(
+        RotationMatrix(rotation_from_attitude_angles(config.target.attitude)),
+        config.target.position_W,
+    )
+    target = add_target(plant, X_WT)
+    initial = config.initial_state
+    plant.SetDefaultFloatingBaseBodyPose(chaser.satellite, _initial_pose(initial))
+    for joint, angle in zip(chaser.joints, initial.joint_positions, strict=True):
+        joint.set_default_angle(angle)
+    plant.Finalize()
+
+    attitude_pid = builder.AddNamedSystem(
+        "attitude_pid", AttitudePid(config.attitude_control, chaser.satellite.index())
+    )
+    joint_trajectory = builder.AddNamedSystem(
+        "joint_trajectory",
+        JointTrajectoryGenerator(config.joint_trajectory, initial.joint_positions),
+    )
+    monitor = builder.AddNamedSystem("monitor", ChaserMonitor(plant, chaser))
+    target_fanout = builder.AddNamedSystem("target_position_W", PassThrough(3))
+
+    # Plant outputs the monitor derives its signals from (all C++).
+    builder.Connect(plant.get_body_poses_output_port(), monitor.GetInputPort("body_poses"))
+    builder.Connect(
+        plant.get_body_spatial_velocities_output_port(),
+        monitor.GetInputPort("body_spatial_velocities"),
+    )
+    builder.Connect(
+        plant.get_reaction_forces_output_port(), monitor.GetInputPort("reaction_forces")
+    )
+    builder.Connect(target_fanout.get_output_port(), monitor.GetInputPort("target_position_W"))
+
+    # Attitude control loop: measured pose and rate in, a pure torque out.
+    builder.Connect(monitor.GetOutputPort("chaser_pose"), attitude_pid.GetInputPort("X_WS"))
+    builder.Connect(
+        monitor.GetOutputPort("satellite_angular_velocity"), attitude_pid.GetInputPort("w_WS_S")
+    )
+    builder.Connect(
+        attitude_pid.GetOutputPort("spatial_force"), plant.get_applied_spatial_force_input_port()
+    )
+
+    # Arm: ruckig trajectory from the current pose (dynamic correction), then
+    # a continuous C++ PID servo clipped at the torque limit.
+    builder.Connect(monitor.GetOutputPort("chaser_pose"), joint_trajectory.GetInputPort("X_WS"))
+    builder.Connect(
+        target_fanout.get_output_port(), joint_trajectory.GetInputPort("target_position_W")
+    )
+    num_positions, num_velocities = plant.num_positions(), plant.num_velocities()
+    num_states = num_positions + num_velocities
+    q_rows = [joint.position_start() for joint in chaser.joints]
+    v_rows = [num_positions + joint.velocity_start() for joint in chaser.joints]
+    joint_state = builder.AddNamedSystem(
+        "joint_state", MatrixGain(_selector(q_rows + v_rows, num_states))
+    )
+    builder.Connect(plant.get_state_output_port(), joint_state.get_input_port())
+    servo_config = config.joint_servo
+    servo = builder.AddNamedSystem(
+        "joint_servo", PidController(servo_config.kp, servo_config.ki, servo_config.kd)
+    )
+    builder.Connect(joint_state.get_output_port(), servo.get_input_port_estimated_state())
+    builder.Connect(
+        joint_trajectory.GetOutputPort("desired_state"), servo.get_input_port_desired_state()
+    )
+    limit = np.asarray(servo_config.torque_limit, dtype=float)
+    torque_limiter = builder.AddNamedSystem("joint_torque_limit", Saturation(-limit, limit))
+    builder.Connect(servo.get_output_port_control(), torque_limiter.get_input_port())
+    builder.Connect(
+        torque_limiter.get_output_port(), plant.get_actuation_input_port(chaser.model_instance)
+    )
+
+    joint_accelerations = builder.AddNamedSystem(
+        "joint_accelerations",
+        MatrixGain(_selector([row - num_positions for row in v_rows], num_velocities)),
+    )
+    builder.Connect(
+        plant.get_generalized_acceleration_output_port(), joint_accelerations.get_input_port()
+    )
+    joint_positions = builder.AddNamedSystem(
+        "joint_positions", MatrixGain(_selector(q_rows, num_states))
+    )
+    builder.Connect(plant.get_state_output_port(), joint_positions.get_input_port())
+    joint_rates = builder.AddNamedSystem("joint_rates", MatrixGain(_selector(v_rows, num_states)))
+    builder.Connect(plant.get_state_output_port(), joint_rates.get_input_port())
+
+    if meshcat is not None:
+        MeshcatVisualizer.AddToBuilder(
+            builder, scene_graph, meshcat, MeshcatVisualizerParams(publish_period=1.0 / 32.0)
+        )
+
+    inputs = {
+        "attitude_command": attitude_pid.GetInputPort("attitude_command"),
+        "attitude_feedforward_torque": attitude_pid.GetInputPort("feedforward_torque_S"),
+        "target_position_W": target_fanout.get_input_port(),
+        "satellite_control_enable": attitude_pid.GetInputPort("enable"),
+        "robot_enable": joint_trajectory.GetInputPort("enable"),
+    }
+    outputs = {
+        "chaser_pose": monitor.GetOutputPort("chaser_pose"),
+        "attitude_angles": monitor.GetOutputPort("attitude_angles"),
+        "satellite_angular_velocity": monitor.GetOutputPort("satellite_angular_velocity"),
+        "actuator_torque": attitude_pid.GetOutputPort("torque_S"),
+        "robot_torque_on_satellite": monitor.GetOutputPort("robot_torque_on_satellite"),
+        "robot_force_on_satellite": monitor.GetOutputPort("robot_force_on_satellite"),
+        "joint_positions": joint_positions.get_output_port(),
+        "joint_velocities": joint_rates.get_output_port(),
+        "joint_accelerations": joint_accelerations.get_output_port(),
+        "desired_joint_positions": joint_trajectory.GetOutputPort("desired_positions"),
+        "desired_joint_velocities": joint_trajectory.GetOutputPort("desired_velocities"),
+        "desired_joint_accelerations": joint_trajectory.GetOutputPort("desired_accelerations"),
+        "joint_torques": torque_limiter.get_output_port(),
+        "end_effector_position_W": monitor.GetOutputPort("end_effector_position_W"),
+        "distance_error": monitor.GetOutputPort("distance_error"),
+        "target_reachable": joint_trajectory.GetOutputPort("target_reachable"),
+        "ensemble_com_W": monitor.GetOutputPort("ensemble_com_W"),
+        "ensemble_inertia_S": monitor.GetOutputPort("ensemble_inertia_S"),
+        "plant_state": plant.get_state_output_port(),
+    }
+    assert tuple(inputs) == INPUT_NAMES and tuple(outputs) == OUTPUT_NAMES
+    return Saros(
+        config=config,
+        plant=plant,
+        scene_graph=scene_graph,
+        chaser=chaser,
+        target=target,
+        attitude_pid=attitude_pid,
+        joint_trajectory=joint_trajectory,
+        monitor=monitor,
+        inputs=inputs,
+        outputs=outputs,
+    )
+
+
+def _initial_pose(initial: InitialState) -> RigidTransform:
+    return RigidTransform(
+        RotationMatrix(rotation_from_attitude_angles(initial.attitude)), initial.position_W
+    )
+
+
+def set_initial_state(
+    plant: MultibodyPlant, chaser: ChaserHandles, initial: InitialState, plant_context: Context
+) -> None:
+    """Writes ``initial`` into ``plant_context``: pose, velocities, angles.
+
+    The default context already holds the pose and joint angles (they are
+    the plant's defaults); velocities have no default in Drake, hence this.
+    """
+    X_WS = _initial_pose(initial)
+    plant.SetFreeBodyPose(plant_context, chaser.satellite, X_WS)
+    w_WS_W = X_WS.rotation().matrix() @ np.asarray(initial.angular_velocity_S, dtype=float)
+    plant.SetFreeBodySpatialVelocity(
+        plant_context,
+        chaser.satellite,
+        SpatialVelocity(w=w_WS_W, v=np.asarray(initial.velocity_W, float)),
+    )
+    for joint, angle in zip(chaser.joints, initial.joint_positions, strict=True):
+        joint.set_angle(plant_context, angle)
+        joint.set_angular_rate(plant_context, 0.0)
+
+
+def make_saros_diagram(
+    config: SarosConfig, meshcat: Meshcat | None = None
+) -> tuple[Diagram, Saros]:
+    """A Diagram exporting :data:`INPUT_NAMES` and :data:`OUTPUT_NAMES`.
+
+    Returns the diagram and the :class:`Saros` handles inside it (use
+    ``saros.set_initial_state(context)`` on a new context to start from the
+    configured velocities).
+    """
+    builder = DiagramBuilder()
+    saros = add_saros(builder, config, meshcat)
+    for name, port in saros.inputs.items():
+        builder.ExportInput(port, name)
+    for name, port in saros.outputs.items():
+        builder.ExportOutput(port, name)
+    diagram = builder.Build()
+    diagram.set_name("saros")
+    return diagram, saros

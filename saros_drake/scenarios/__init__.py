@@ -1,0 +1,391 @@
+"""The shipped scenarios (the report's Test Plan 2.0 and Simulations 1-5),
+``run_scenario`` and the pass criteria."""
+
+import copy
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from pydrake.geometry import Meshcat
+from pydrake.systems.analysis import ApplySimulatorConfig, Simulator, SimulatorConfig
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import LogVectorOutput
+
+from saros_drake.config import ConfigError, SarosConfig, load_config, validate_config
+from saros_drake.diagram import Saros, add_saros
+from saros_drake.kinematics import (
+    ArmGeometry,
+    closest_reachable_point,
+    p_SA,
+    rotation_from_attitude_angles,
+)
+from saros_drake.systems.sequencer import ScenarioSequencer
+
+SCENARIO_DIR = Path(__file__).resolve().parent
+
+#: Logged signals: name -> (diagram output, or sequencer output, its size).
+LOGGED_OUTPUTS = (
+    "attitude_angles",
+    "satellite_angular_velocity",
+    "actuator_torque",
+    "robot_torque_on_satellite",
+    "robot_force_on_satellite",
+    "joint_positions",
+    "joint_velocities",
+    "joint_accelerations",
+    "desired_joint_positions",
+    "desired_joint_velocities",
+    "desired_joint_accelerations",
+    "joint_torques",
+    "end_effector_position_W",
+    "distance_error",
+    "target_reachable",
+    "ensemble_com_W",
+    "ensemble_inertia_S",
+    "plant_state",
+)
+SEQUENCER_OUTPUTS = {
+    "satellite_control_on": "satellite_control_enable",
+    "attitude_command": "attitude_command",
+    "robot_on": "robot_enable",
+    "target_position_W": "target_position_W",
+}
+
+
+#: Signals computed from the others after the run.
+DERIVED_SIGNALS = (
+    "joint_velocity_limit_ratio",
+    "joint_acceleration_limit_ratio",
+    "joint_jerk_limit_ratio",
+    "satellite_position_W",
+    "reach_error",
+)
+#: Every signal of a run's log, the names criteria may use.
+LOG_SIGNALS = ("time", *LOGGED_OUTPUTS, *SEQUENCER_OUTPUTS, *DERIVED_SIGNALS)
+
+
+def _check_criteria_signals(config: SarosConfig) -> None:
+    for index, criterion in enumerate(config.scenario.criteria):
+        for field_name in ("signal", "reference"):
+            name = getattr(criterion, field_name)
+            if (name or field_name == "signal") and name not in LOG_SIGNALS:
+                raise ConfigError(
+                    f"scenario {config.scenario.name!r}: scenario.criteria[{index}]."
+                    f"{field_name} = {name!r} is not a logged signal (one of "
+                    f"{', '.join(LOG_SIGNALS)})"
+                )
+
+
+def list_scenarios() -> list[str]:
+    """The names of the shipped scenarios, in test-plan order."""
+    names = [path.stem for path in SCENARIO_DIR.glob("*.yaml")]
+    return sorted(names, key=lambda name: (not name.startswith("test"), name))
+
+
+def resolve_scenario(scenario: "str | Path | SarosConfig") -> SarosConfig:
+    """A shipped name, a YAML path or a config object, as a validated copy.
+
+    Raises:
+        ConfigError: for an unknown name or a bad file, naming it.
+    """
+    if isinstance(scenario, SarosConfig):
+        return validate_config(
+            copy.deepcopy(scenario), source=f"scenario {scenario.scenario.name!r}"
+        )
+    text = str(scenario)
+    shipped = SCENARIO_DIR / f"{text}.yaml"
+    if shipped.is_file():
+        return load_config(shipped)
+    path = Path(text)
+    if path.suffix in (".yaml", ".yml") or path.exists():
+        return load_config(path)
+    raise ConfigError(
+        f"unknown scenario {text!r}: not a shipped scenario ({', '.join(list_scenarios())}) "
+        "and not a YAML file"
+    )
+
+
+@dataclass(frozen=True)
+class CriterionResult:
+    """A criterion with what was measured."""
+
+    name: str
+    description: str
+    signal: str
+    metric: str
+    comparison: str
+    threshold: float
+    measured: float
+    passed: bool
+
+
+@dataclass
+class ScenarioResult:
+    """What a run produced.
+
+    Attributes:
+        config: the validated configuration that ran.
+        log: signal name -> array; ``time`` is (N,), every other signal
+            (N, size) with one row per log sample.
+        criteria: each criterion with its measured value.
+        passed: whether every criterion passed.
+        switch_times: the times (s) at which a command changed.
+        wall_time: seconds the simulation took.
+    """
+
+    config: SarosConfig
+    log: dict[str, np.ndarray]
+    criteria: list[CriterionResult]
+    passed: bool
+    switch_times: np.ndarray
+    wall_time: float
+
+
+def build_scenario_diagram(config: SarosConfig, meshcat: Meshcat | None = None):
+    """The SAROS diagram with the scenario's sequencer on its inputs and a
+    logger on every logged signal. Returns (diagram, saros, sequencer, loggers)."""
+    builder = DiagramBuilder()
+    saros: Saros = add_saros(builder, config, meshcat)
+    config = saros.config
+    handle_offset = saros.target.handle.GetFixedPoseInBodyFrame()
+    plant_context = saros.plant.CreateDefaultContext()
+    p_WH = (saros.target.body.EvalPoseInWorld(plant_context) @ handle_offset).translation()
+    sequencer = builder.AddNamedSystem(
+        "sequencer",
+        ScenarioSequencer(
+            config.scenario.events,
+            initial_attitude_command=config.initial_state.attitude,
+            initial_target_W=p_WH,
+        ),
+    )
+    for sequencer_port, diagram_input in (
+        ("satellite_control_enable", "satellite_control_enable"),
+        ("attitude_command", "attitude_command"),
+        ("robot_enable", "robot_enable"),
+        ("target_position_W", "target_position_W"),
+    ):
+        builder.Connect(sequencer.GetOutputPort(sequencer_port), saros.inputs[diagram_input])
+    period = config.scenario.log_period
+    loggers = {
+        name: LogVectorOutput(saros.outputs[name], builder, period) for name in LOGGED_OUTPUTS
+    }
+    for name, port in SEQUENCER_OUTPUTS.items():
+        loggers[name] = LogVectorOutput(sequencer.GetOutputPort(port), builder, period)
+    diagram = builder.Build()
+    return diagram, saros, sequencer, loggers
+
+
+def run_scenario(
+    scenario: "str | Path | SarosConfig",
+    *,
+    realtime_rate: float = 0.0,
+    meshcat: Meshcat | None = None,
+    progress: Callable[[float, float], None] | None = None,
+) -> ScenarioResult:
+    """Runs a scenario to its end and judges it by its criteria.
+
+    Args:
+        scenario: a shipped name (see :func:`list_scenarios`), a YAML path or
+            a :class:`SarosConfig`.
+        realtime_rate: 0 runs as fast as possible; 1.0 paces to wall time.
+        meshcat: draw the run live in this Meshcat.
+        progress: called as ``progress(sim_time, duration)`` about once per
+            simulated second.
+
+    Raises:
+        ConfigError: before any simulated time passes, for a bad scenario.
+    """
+    config = resolve_scenario(scenario)
+    _check_criteria_signals(config)
+    if not (realtime_rate >= 0.0 and np.isfinite(realtime_rate)):
+        raise ConfigError(f"realtime_rate must be a finite number >= 0, got {realtime_rate!r}")
+    diagram, saros, sequencer, loggers = build_scenario_diagram(config, meshcat)
+    config = saros.config
+    simulator = Simulator(diagram)
+    plant_config = config.plant
+    ApplySimulatorConfig(
+        SimulatorConfig(
+            integration_scheme=plant_config.integration_scheme,
+            max_step_size=plant_config.max_step_size,
+            accuracy=plant_config.accuracy,
+            use_error_control=True,
+            target_realtime_rate=realtime_rate,
+        ),
+        simulator,
+    )
+    context = simulator.get_mutable_context()
+    saros.set_initial_state(context)
+    duration = config.scenario.duration
+    start = time.perf_counter()
+    simulator.Initialize()
+    if meshcat is not None:
+        meshcat.StartRecording()
+    step = 1.0
+    t = 0.0
+    while t < duration:
+        t = min(duration, t + step)
+        simulator.AdvanceTo(t)
+        if progress is not None:
+            progress(t, duration)
+    if meshcat is not None:
+        meshcat.StopRecording()
+    wall_time = time.perf_counter() - start
+
+    log = _collect_log(loggers, context)
+    _add_limit_ratios(log, config)
+    _add_reach(log, saros)
+    criteria = [
+        evaluate_criterion(criterion, log, duration) for criterion in config.scenario.criteria
+    ]
+    return ScenarioResult(
+        config=config,
+        log=log,
+        criteria=criteria,
+        passed=all(result.passed for result in criteria),
+        switch_times=sequencer.switch_times,
+        wall_time=wall_time,
+    )
+
+
+def _collect_log(loggers, root_context) -> dict[str, np.ndarray]:
+    log = {}
+    for name, logger in loggers.items():
+        data = logger.FindLog(root_context)
+        if "time" not in log:
+            log["time"] = data.sample_times().copy()
+        log[name] = data.data().T.copy()
+    for scalar in ("distance_error", "target_reachable", "satellite_control_on", "robot_on"):
+        log[scalar] = log[scalar][:, 0]
+    return log
+
+
+def _add_limit_ratios(log: dict[str, np.ndarray], config: SarosConfig) -> None:
+    """Adds how much of its ruckig limit each joint used: |θ̇_d|/v_max,
+    |θ̈_d|/a_max and |Δθ̈_d/Δt|/j_max (1.0 = at the limit)."""
+    limits = config.joint_trajectory
+    log["joint_velocity_limit_ratio"] = np.abs(log["desired_joint_velocities"]) / np.asarray(
+        limits.max_velocity
+    )
+    log["joint_acceleration_limit_ratio"] = np.abs(log["desired_joint_accelerations"]) / np.asarray(
+        limits.max_acceleration
+    )
+    jerk = np.zeros_like(log["desired_joint_accelerations"])
+    if len(log["time"]) > 1:
+        jerk[1:] = (
+            np.diff(log["desired_joint_accelerations"], axis=0) / np.diff(log["time"])[:, None]
+        )
+    log["joint_jerk_limit_ratio"] = np.abs(jerk) / np.asarray(limits.max_jerk)
+
+
+def _add_reach(log: dict[str, np.ndarray], saros: Saros) -> None:
+    """Adds the satellite position and ``reach_error``: the end effector's
+    distance to the workspace point closest to the target, at the current
+    satellite pose (0 when it is where inverse kinematics sends it)."""
+    start = saros.chaser.satellite.floating_positions_start()
+    p_WS = log["plant_state"][:, start + 4 : start + 7]
+    log["satellite_position_W"] = p_WS
+    geometry = ArmGeometry()
+    p_SShoulder = p_SA + geometry.p_AShoulder
+    reach_error = np.empty(len(log["time"]))
+    for k, (angles, p, p_WT, p_WE) in enumerate(
+        zip(
+            log["attitude_angles"],
+            p_WS,
+            log["target_position_W"],
+            log["end_effector_position_W"],
+            strict=True,
+        )
+    ):
+        R_WS = rotation_from_attitude_angles(angles)
+        p_WShoulder = p + R_WS @ p_SShoulder
+        p_AT = R_WS.T @ (p_WT - p_WShoulder) + geometry.p_AShoulder
+        closest_W = p_WShoulder + R_WS @ (
+            closest_reachable_point(p_AT, geometry) - geometry.p_AShoulder
+        )
+        reach_error[k] = np.linalg.norm(p_WE - closest_W)
+    log["reach_error"] = reach_error
+
+
+def evaluate_criterion(criterion, log: dict[str, np.ndarray], duration: float) -> CriterionResult:
+    """Measures one criterion on a log (see :class:`saros_drake.config.Criterion`)."""
+    if criterion.signal not in log:
+        raise ConfigError(
+            f"criterion {criterion.name!r}: unknown signal {criterion.signal!r} "
+            f"(logged: {', '.join(sorted(log))})"
+        )
+    values = np.asarray(log[criterion.signal], dtype=float)
+    reference = None
+    if criterion.reference:
+        if criterion.reference not in log:
+            raise ConfigError(
+                f"criterion {criterion.name!r}: unknown reference {criterion.reference!r}"
+            )
+        reference = np.asarray(log[criterion.reference], dtype=float).reshape(len(log["time"]), -1)
+    values = values.reshape(len(log["time"]), -1)
+    if criterion.components:
+        values = values[:, criterion.components]
+        if reference is not None:
+            reference = reference[:, criterion.components]
+    end = duration if criterion.end is None else criterion.end
+    time_s = log["time"]
+    window = (time_s >= criterion.start - 1e-9) & (time_s <= end + 1e-9)
+    if not window.any():
+        raise ConfigError(
+            f"criterion {criterion.name!r}: no samples in [{criterion.start}, {end}] s"
+        )
+    metric = criterion.metric
+    if metric == "overshoot":
+        measured = _overshoot(values[window], reference[window], criterion.name)
+    else:
+        x = values[window] if reference is None else values[window] - reference[window]
+        measured = _measure(metric, x, criterion.name)
+    passed = (
+        measured <= criterion.threshold
+        if criterion.comparison == "<="
+        else measured >= criterion.threshold
+    )
+    return CriterionResult(
+        name=criterion.name,
+        description=criterion.description,
+        signal=criterion.signal,
+        metric=metric,
+        comparison=criterion.comparison,
+        threshold=float(criterion.threshold),
+        measured=measured,
+        passed=bool(passed and np.isfinite(measured)),
+    )
+
+
+def _overshoot(x: np.ndarray, reference: np.ndarray, name: str) -> float:
+    """The largest fraction by which a component passes its final reference,
+    relative to its step from the window's first sample."""
+    if reference is None:
+        raise ConfigError(f"criterion {name!r}: metric overshoot needs a reference signal")
+    step = reference[-1] - x[0]
+    worst = 0.0
+    for index in np.flatnonzero(np.abs(step) > 1e-12):
+        beyond = (x[:, index] - reference[-1, index]) * np.sign(step[index])
+        worst = max(worst, float(np.max(beyond)) / abs(step[index]))
+    return worst
+
+
+def _measure(metric: str, x: np.ndarray, name: str) -> float:
+    if metric == "max_abs":
+        measured = np.max(np.abs(x))
+    elif metric == "final_abs":
+        measured = np.max(np.abs(x[-1]))
+    elif metric == "max_change":
+        measured = np.max(np.abs(x - x[0]))
+    elif metric == "final_change":
+        measured = np.max(np.abs(x[-1] - x[0]))
+    elif metric == "max_norm":
+        measured = np.max(np.linalg.norm(x, axis=1))
+    elif metric == "final_norm":
+        measured = np.linalg.norm(x[-1])
+    elif metric == "max_norm_change":
+        measured = np.max(np.linalg.norm(x - x[0], axis=1))
+    else:  # validate_config rejects anything else
+        raise ConfigError(f"criterion {name!r}: unknown metric {metric!r}")
+    return float(measured)

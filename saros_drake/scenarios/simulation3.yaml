@@ -1,0 +1,65 @@
+# Simulation 3 (report section 3.3, Figs 3.11-3.19): Tests 3, 4 and 5 in
+# sequence. Hold the commanded orientation; then propulsion off and robot on
+# towards a target outside the workspace; then propulsion on again while the
+# arm pursues it.
+initial_state:
+  attitude: [0.17453292519943295, -0.08726646259971647, 0.2617993877991494]
+scenario:
+  name: simulation3
+  description: "Simulation 3 (Tests 3, 4, 5): hold, reach out with propulsion off, propulsion back on"
+  duration: 190.0
+  events:
+    - time: 0.0
+      satellite_control: true
+      robot: false
+      attitude_command: [0.17453292519943295, -0.08726646259971647, 0.2617993877991494]
+      target_position_W: [2.2, 1.6, 2.6]
+      note: "Test 3: hold the commanded orientation"
+    - {time: 20.0, satellite_control: false, robot: true, note: "Test 4: propulsion off, robot on"}
+    - {time: 120.0, satellite_control: true, note: "Test 5: propulsion on while the arm pursues"}
+  criteria:
+    - name: "Test 3: orientation maintained"
+      signal: attitude_angles
+      reference: attitude_command
+      metric: max_abs
+      end: 20.0
+      threshold: 8.726646259971648e-04
+    - name: "Test 4: phantom limb"
+      description: "with propulsion off the arm's motion turns the satellite"
+      signal: attitude_angles
+      metric: max_norm_change
+      start: 20.0
+      end: 120.0
+      comparison: ">="
+      threshold: 0.01
+    - name: "Test 4: arm at the closest reachable point"
+      signal: reach_error
+      metric: final_abs
+      end: 120.0
+      threshold: 1.0e-3
+    - name: "Test 4: arm at rest"
+      signal: joint_velocities
+      metric: final_abs
+      end: 120.0
+      threshold: 1.0e-4
+    - name: "Test 5: attitude recovers"
+      signal: attitude_angles
+      reference: attitude_command
+      metric: final_abs
+      threshold: 8.726646259971648e-04
+    - name: "Test 5: arm keeps pursuing"
+      signal: reach_error
+      metric: final_abs
+      threshold: 1.0e-3
+    - name: "Test 5: arm at rest"
+      signal: joint_velocities
+      metric: final_abs
+      threshold: 1.0e-4
+    - name: ensemble CoM fixed
+      signal: ensemble_com_W
+      metric: max_norm_change
+      threshold: 1.0e-5
+    - name: torque within saturation
+      signal: actuator_torque
+      metric: max_abs
+      threshold: 20.0

@@ -1,0 +1,49 @@
+# Simulation 4 (report section 3.4, Figs 3.20-3.28): Test 3, then Test 6:
+# hold the orientation, then reach the handle inside the workspace and hold
+# it while the attitude controller fights the arm's disturbance.
+initial_state:
+  attitude: [0.17453292519943295, -0.08726646259971647, 0.2617993877991494]
+scenario:
+  name: simulation4
+  description: "Simulation 4 (Tests 3, 6): hold, then reach the handle inside the workspace"
+  duration: 110.0
+  events:
+    - time: 0.0
+      satellite_control: true
+      robot: false
+      attitude_command: [0.17453292519943295, -0.08726646259971647, 0.2617993877991494]
+      note: "Test 3: hold the commanded orientation"
+    - {time: 20.0, robot: true, note: "Test 6: robot on, target: the handle"}
+  criteria:
+    - name: "Test 3: orientation maintained"
+      signal: attitude_angles
+      reference: attitude_command
+      metric: max_abs
+      end: 20.0
+      threshold: 8.726646259971648e-04
+    - name: "Test 6: target reached"
+      description: "distance error below 1 mm at the end (Fig. 3.27)"
+      signal: distance_error
+      metric: final_abs
+      threshold: 1.0e-3
+    - name: "Test 6: arm at rest"
+      description: "all joint rates below 1e-4 rad/s at the end (Fig. 3.28)"
+      signal: joint_velocities
+      metric: final_abs
+      threshold: 1.0e-4
+    - name: ruckig velocity limit
+      signal: joint_velocity_limit_ratio
+      metric: max_abs
+      threshold: 1.000000001
+    - name: ruckig acceleration limit
+      signal: joint_acceleration_limit_ratio
+      metric: max_abs
+      threshold: 1.000000001
+    - name: ruckig jerk limit
+      signal: joint_jerk_limit_ratio
+      metric: max_abs
+      threshold: 1.000000001
+    - name: ensemble CoM fixed
+      signal: ensemble_com_W
+      metric: max_norm_change
+      threshold: 1.0e-5

@@ -1,0 +1,42 @@
+# Test Plan 2.0, Test 2 (Simulation 2, Figs 3.6-3.10): turn on the chaser
+# satellite control system and then operate a roll, pitch and yaw maneuver.
+scenario:
+  name: test2
+  description: "Test 2: control on, a roll/pitch/yaw maneuver of 10/-5/15 deg is reached and held"
+  duration: 90.0
+  events:
+    - {time: 0.0, satellite_control: false, robot: false}
+    - time: 5.0
+      satellite_control: true
+      attitude_command: [0.17453292519943295, -0.08726646259971647, 0.2617993877991494]
+      note: "control on, command roll 10 deg, pitch -5 deg, yaw 15 deg"
+  criteria:
+    - name: command reached and held
+      description: "each commanded angle reached within 0.05 deg and held from 60 s on"
+      signal: attitude_angles
+      reference: attitude_command
+      metric: max_abs
+      start: 60.0
+      threshold: 8.726646259971648e-04
+    - name: overshoot below 10 percent
+      description: "no angle passes its command by more than 10 % of the step"
+      signal: attitude_angles
+      reference: attitude_command
+      metric: overshoot
+      start: 5.0
+      threshold: 0.10
+    - name: torque within saturation
+      description: "the actuators' saturation block is never exceeded"
+      signal: actuator_torque
+      metric: max_abs
+      threshold: 20.0
+    - name: robot stays off
+      description: "the robot trigger stays off (Fig. 3.10)"
+      signal: robot_on
+      metric: max_abs
+      threshold: 0.0
+    - name: arm held by its servo
+      description: "the joints hold their angles while the satellite turns"
+      signal: joint_positions
+      metric: max_change
+      threshold: 1.0e-3

@@ -1,0 +1,224 @@
+"""Every shipped scenario runs and meets the report's claims, measured."""
+
+import functools
+
+import numpy as np
+import pytest
+
+from saros_drake import ConfigError, SarosConfig, list_scenarios, run_scenario
+from saros_drake.config import Criterion, Event, load_config
+from saros_drake.scenarios import SCENARIO_DIR, resolve_scenario
+
+EXPECTED = [f"test{i}" for i in range(1, 7)] + [f"simulation{i}" for i in range(1, 6)]
+
+
+@functools.cache
+def _run(name):
+    return run_scenario(name)
+
+
+def test_shipped_scenarios_are_the_test_plan_and_the_simulations():
+    assert list_scenarios() == EXPECTED
+    for name in EXPECTED:
+        config = load_config(SCENARIO_DIR / f"{name}.yaml")
+        assert config.scenario.name == name
+        assert config.scenario.description
+        assert config.scenario.criteria
+
+
+@pytest.mark.parametrize("name", EXPECTED)
+def test_scenario_meets_its_criteria(name):
+    result = _run(name)
+    report = "\n".join(
+        f"  {'PASS' if c.passed else 'FAIL'} {c.name}: {c.measured:.6g} {c.comparison} "
+        f"{c.threshold:.6g}"
+        for c in result.criteria
+    )
+    print(
+        f"\n{name}: {result.config.scenario.duration:g} s simulated in "
+        f"{result.wall_time:.2f} s\n{report}"
+    )
+    assert result.passed, report
+    assert len(result.criteria) == len(result.config.scenario.criteria)
+
+
+@pytest.mark.parametrize("name", EXPECTED)
+def test_whole_log_invariants(name):
+    """No external force ever acts: the CoM stays put. The ruckig limits
+    and the actuator saturation hold over every sample."""
+    result = _run(name)
+    log = result.log
+    com = log["ensemble_com_W"]
+    assert np.max(np.linalg.norm(com - com[0], axis=1)) <= 1e-5
+    for ratio in (
+        "joint_velocity_limit_ratio",
+        "joint_acceleration_limit_ratio",
+        "joint_jerk_limit_ratio",
+    ):
+        assert np.max(log[ratio]) <= 1.0 + 1e-9, ratio
+    limit = np.asarray(result.config.attitude_control.torque_limit)
+    assert np.all(np.abs(log["actuator_torque"]) <= limit)
+    low = np.asarray(result.config.joint_trajectory.min_position)
+    high = np.asarray(result.config.joint_trajectory.max_position)
+    assert np.all(log["desired_joint_positions"] >= low - 1e-12)
+    assert np.all(log["desired_joint_positions"] <= high + 1e-12)
+    for name_ in log:
+        assert np.all(np.isfinite(log[name_])), name_
+    # Torque-free with control off: the actuator torque is exactly zero (a
+    # sample at the switch still shows the torque held until then).
+    off = log["satellite_control_on"] < 0.5
+    held_off = off[1:] & off[:-1]
+    assert np.all(log["actuator_torque"][1:][held_off] == 0.0)
+
+
+def test_log_has_every_documented_signal():
+    log = _run("test1").log
+    for name in (
+        "time",
+        "attitude_angles",
+        "attitude_command",
+        "satellite_angular_velocity",
+        "actuator_torque",
+        "robot_torque_on_satellite",
+        "joint_positions",
+        "joint_velocities",
+        "joint_accelerations",
+        "end_effector_position_W",
+        "target_position_W",
+        "distance_error",
+        "ensemble_com_W",
+        "ensemble_inertia_S",
+        "satellite_control_on",
+        "robot_on",
+    ):
+        assert name in log, name
+        assert len(log[name]) == len(log["time"])
+    assert log["time"][-1] == pytest.approx(20.0)
+    np.testing.assert_allclose(np.diff(log["time"]), 1.0 / 16.0, atol=1e-12)
+
+
+def test_phantom_limb_attitude_moves_while_the_com_stays():
+    """Test 4: propulsion off, the arm alone turns the satellite (the report's
+    "phantom limb"), and the ensemble's angular momentum stays zero."""
+    log = _run("test4").log
+    change = np.linalg.norm(log["attitude_angles"][-1] - log["attitude_angles"][0])
+    assert change > 0.05  # rad, measured 0.094
+    com = log["ensemble_com_W"]
+    assert np.max(np.linalg.norm(com - com[0], axis=1)) < 1e-7
+
+
+def _drifting_reach(dynamic_correction: bool):
+    config = SarosConfig()
+    config.initial_state.angular_velocity_S = [0.0, 0.0, 0.004]  # rad/s, a slow yaw drift
+    config.joint_trajectory.dynamic_correction = dynamic_correction
+    config.scenario.name = f"drifting reach, correction {dynamic_correction}"
+    config.scenario.duration = 60.0
+    config.scenario.events = [
+        Event(time=0.0, satellite_control=False, robot=True, target_position_W=[1.5, 0.4, 2.0])
+    ]
+    config.scenario.criteria = [
+        Criterion(
+            name="final distance", signal="distance_error", metric="final_abs", threshold=10.0
+        )
+    ]
+    return run_scenario(config)
+
+
+def test_dynamic_correction_reduces_the_final_distance_error():
+    corrected = _drifting_reach(True).log["distance_error"][-1]
+    frozen = _drifting_reach(False).log["distance_error"][-1]
+    print(
+        f"\nfinal distance error while the satellite drifts: with dynamic correction "
+        f"{corrected * 1e3:.3f} mm, without {frozen * 1e3:.1f} mm"
+    )
+    # The satellite turns 0.24 rad in 60 s: frozen p_AT misses by decimetres.
+    assert frozen > 0.1
+    assert corrected < 0.02
+    assert frozen > 10 * corrected
+
+
+def _write(tmp_path, text, name="bad.yaml"):
+    path = tmp_path / name
+    path.write_text(text)
+    return path
+
+
+@pytest.mark.parametrize(
+    "text, fragments",
+    [
+        ("scenario:\n  duraton: 5\n", ["bad.yaml", "duraton"]),
+        ("scenario:\n  duration: five\n", ["bad.yaml", "scenario.duration", "five"]),
+        ("scenario:\n  duration: .nan\n", ["bad.yaml", "scenario.duration", "nan"]),
+        (
+            "joint_trajectory:\n  max_velocity: [0.1, -0.1, 0.1]\n",
+            ["bad.yaml", "joint_trajectory.max_velocity[1]", "-0.1"],
+        ),
+        (
+            "joint_trajectory:\n  min_position: [0, 0, 0]\n  max_position: [1, -1, 1]\n",
+            ["bad.yaml", "min_position[1]", "max_position[1]", "-1"],
+        ),
+        (
+            "scenario:\n  events:\n    - {time: 1, robot: 3}\n",
+            ["bad.yaml", "scenario.events[0].robot", "3"],
+        ),
+        (
+            "scenario:\n  events:\n    - {time: 1, target_position_W: [1, .inf, 0]}\n",
+            ["bad.yaml", "scenario.events[0].target_position_W[1]", "inf"],
+        ),
+        (
+            "scenario:\n  duration: 10\n  events:\n    - {time: 11}\n",
+            ["bad.yaml", "scenario.events[0].time", "11"],
+        ),
+        (
+            "attitude_control:\n  torque_limit: [0, 1, 1]\n",
+            ["bad.yaml", "attitude_control.torque_limit[0]", "0"],
+        ),
+        (
+            "scenario:\n  criteria:\n    - {name: x, signal: y, metric: median}\n",
+            ["bad.yaml", "scenario.criteria[0].metric", "median"],
+        ),
+        (
+            "initial_state:\n  joint_positions: [0, 4, 0]\n",
+            ["bad.yaml", "initial_state.joint_positions[1]", "4"],
+        ),
+        ("scenario: [\n", ["bad.yaml", "YAML"]),
+    ],
+)
+def test_bad_scenario_files_are_rejected_naming_file_field_and_value(tmp_path, text, fragments):
+    path = _write(tmp_path, text)
+    with pytest.raises(ConfigError) as raised:
+        run_scenario(path)
+    message = str(raised.value)
+    for fragment in fragments:
+        assert fragment in message, message
+
+
+def test_unknown_scenario_and_missing_file():
+    with pytest.raises(ConfigError, match="unknown scenario 'simulation9'"):
+        run_scenario("simulation9")
+    with pytest.raises(ConfigError, match="no such scenario file"):
+        run_scenario("does/not/exist.yaml")
+
+
+def test_a_criterion_on_an_unknown_signal_is_rejected_before_the_run():
+    config = resolve_scenario("test1")
+    config.scenario.criteria = [Criterion(name="x", signal="nonsense", threshold=1.0)]
+    with pytest.raises(ConfigError, match="nonsense"):
+        run_scenario(config)
+
+
+def test_run_scenario_takes_a_config_and_does_not_change_it():
+    config = resolve_scenario("test1")
+    config.scenario.duration = 2.0
+    before = repr(config)
+    result = run_scenario(config)
+    assert repr(config) == before
+    assert result.log["time"][-1] == pytest.approx(2.0)
+
+
+def test_runs_are_deterministic():
+    config = resolve_scenario("test6")
+    config.scenario.duration = 10.0
+    first, second = run_scenario(config), run_scenario(config)
+    for name in first.log:
+        np.testing.assert_array_equal(first.log[name], second.log[name])
