@@ -87,12 +87,17 @@ class JointServoConfig:
     """The joint servo: a continuous PID per joint (Drake's C++ PidController)
     tracking the desired joint state, its torque clipped to ``torque_limit``."""
 
+    # Gains scale with the inertia each joint drives with the arm stretched
+    # (about 60, 53 and 6.7 kg·m²): ω ≈ 2 rad/s, ζ ≈ 1 on every joint. A
+    # stiffer servo tracks no better (ruckig's references are smooth) but
+    # makes the continuous integrator take several times more steps.
+
     #: Proportional gain per joint (N·m/rad).
-    kp: list[float] = field(default_factory=lambda: [400.0, 400.0, 400.0])
+    kp: list[float] = field(default_factory=lambda: [240.0, 210.0, 30.0])
     #: Integral gain per joint (N·m/(rad·s)).
-    ki: list[float] = field(default_factory=lambda: [40.0, 40.0, 40.0])
+    ki: list[float] = field(default_factory=lambda: [24.0, 21.0, 3.0])
     #: Derivative gain per joint (N·m·s/rad).
-    kd: list[float] = field(default_factory=lambda: [300.0, 300.0, 300.0])
+    kd: list[float] = field(default_factory=lambda: [240.0, 210.0, 30.0])
     #: Torque limit per joint (N·m).
     torque_limit: list[float] = field(default_factory=lambda: [100.0, 100.0, 100.0])
 
@@ -199,8 +204,10 @@ class ScenarioConfig:
     description: str = ""
     #: Simulated duration (s).
     duration: float = 60.0
-    #: Period of the log (s).
-    log_period: float = 1.0 / 16.0
+    #: Period of the log (s): every second controller sample, 2560 rows in
+    #: a 320 s run (each row evaluates the arm's load, the plant's forward
+    #: dynamics, in Python: logging every sample costs a third of a run).
+    log_period: float = 1.0 / 8.0
     events: list[Event] = field(default_factory=list)
     criteria: list[Criterion] = field(default_factory=list)
 

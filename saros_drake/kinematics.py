@@ -81,6 +81,13 @@ def as_finite_vector(value, name: str, size: int = 3) -> np.ndarray:
         ValueError: naming ``name`` when the shape is wrong or an entry is
             NaN or infinite.
     """
+    if (
+        type(value) is np.ndarray
+        and value.shape == (size,)
+        and value.dtype == np.float64
+        and math.isfinite(value.sum())
+    ):
+        return value  # the common case, checked cheaply
     try:
         array = np.asarray(value, dtype=float)
     except (TypeError, ValueError) as error:
@@ -156,6 +163,25 @@ class InverseKinematicsResult:
     p_AE: np.ndarray
 
 
+def _project_to_workspace(x: float, y: float, z: float, geometry: ArmGeometry):
+    """(x, y, z) moved radially onto the workspace shell if it is outside;
+    its distance from the shoulder (exactly a shell radius when it was
+    moved); and whether it was inside, within the reach tolerance. Scalars
+    only: this runs in the trajectory generator every period."""
+    dx, dy, dz = x, y, z - geometry.a1
+    distance = math.sqrt(dx * dx + dy * dy + dz * dz)
+    inner, outer = geometry.inner_radius, geometry.outer_radius
+    slack = _REACH_TOLERANCE * outer
+    reachable = inner - slack <= distance <= outer + slack
+    clamped = min(max(distance, inner), outer)
+    if clamped == distance:
+        return (x, y, z), distance, reachable
+    if distance == 0.0:
+        return (clamped, 0.0, geometry.a1), clamped, reachable
+    scale = clamped / distance
+    return (dx * scale, dy * scale, geometry.a1 + dz * scale), clamped, reachable
+
+
 def closest_reachable_point(p_AT, geometry: ArmGeometry = ArmGeometry()) -> np.ndarray:
     """The point of the workspace shell closest to p_AT (m, in A).
 
@@ -165,15 +191,29 @@ def closest_reachable_point(p_AT, geometry: ArmGeometry = ArmGeometry()) -> np.n
     the shoulder with a non-zero inner radius has no unique closest point;
     the one along A's +x is returned.
     """
-    p_AT = as_finite_vector(p_AT, "p_AT")
-    offset = p_AT - geometry.p_AShoulder
-    distance = float(np.linalg.norm(offset))
-    clamped = min(max(distance, geometry.inner_radius), geometry.outer_radius)
-    if clamped == distance:
-        return p_AT.copy()
-    if distance == 0.0:
-        return geometry.p_AShoulder + np.array([clamped, 0.0, 0.0])
-    return geometry.p_AShoulder + offset * (clamped / distance)
+    x, y, z = as_finite_vector(p_AT, "p_AT")
+    return np.array(_project_to_workspace(x, y, z, geometry)[0])
+
+
+def inverse_kinematics_unchecked(
+    x: float, y: float, z: float, geometry: ArmGeometry, theta1_on_axis: float
+) -> tuple[tuple[float, float, float], bool]:
+    """:func:`inverse_kinematics` on finite scalars, without validation or
+    arrays: ((θ1, θ2, θ3), reachable). For hot paths that checked their
+    inputs already."""
+    (x, y, z), distance, reachable = _project_to_workspace(x, y, z, geometry)
+    a2, a3 = geometry.a2, geometry.a3
+    rho = math.hypot(x, y)
+    theta1 = math.atan2(y, x) if rho > _AXIS_TOLERANCE else theta1_on_axis
+    height = z - geometry.a1
+    # From the distance itself, so that a projected target gives θ3 = 0 (or
+    # π) exactly: arccos turns a rounding of 1e-16 into 1.5e-8 rad.
+    cos_theta3 = (distance * distance - a2 * a2 - a3 * a3) / (2.0 * a2 * a3)
+    theta3 = math.acos(min(1.0, max(-1.0, cos_theta3)))
+    k1 = a2 + a3 * math.cos(theta3)
+    k2 = a3 * math.sin(theta3)
+    theta2 = math.atan2(height * k1 - rho * k2, rho * k1 + height * k2)
+    return (theta1, theta2, theta3), reachable
 
 
 def inverse_kinematics(
@@ -206,57 +246,38 @@ def inverse_kinematics(
         ValueError: naming the argument when p_AT or theta1_on_axis is not
             finite or p_AT is not three numbers.
     """
-    p_AT = as_finite_vector(p_AT, "p_AT")
+    x, y, z = as_finite_vector(p_AT, "p_AT")
     if not math.isfinite(theta1_on_axis):
         raise ValueError(f"theta1_on_axis must be finite, got {theta1_on_axis!r}")
-    a1, a2, a3 = geometry.a1, geometry.a2, geometry.a3
-
-    offset = p_AT - geometry.p_AShoulder
-    distance = float(np.linalg.norm(offset))
-    slack = _REACH_TOLERANCE * geometry.outer_radius
-    reachable = geometry.inner_radius - slack <= distance <= geometry.outer_radius + slack
-    x, y, z = closest_reachable_point(p_AT, geometry)
-
-    rho = math.hypot(x, y)
-    theta1 = math.atan2(y, x) if rho > _AXIS_TOLERANCE else float(theta1_on_axis)
-    height = z - a1
-    cos_theta3 = (rho**2 + height**2 - a2**2 - a3**2) / (2.0 * a2 * a3)
-    theta3 = math.acos(min(1.0, max(-1.0, cos_theta3)))
-    k1 = a2 + a3 * math.cos(theta3)
-    k2 = a3 * math.sin(theta3)
-    theta2 = math.atan2(height * k1 - rho * k2, rho * k1 + height * k2)
-
-    theta = np.array([theta1, theta2, theta3])
+    angles, reachable = inverse_kinematics_unchecked(
+        float(x), float(y), float(z), geometry, float(theta1_on_axis)
+    )
+    theta = np.array(angles)
     return InverseKinematicsResult(
         theta=theta, reachable=bool(reachable), p_AE=forward_kinematics(theta, geometry)
     )
-
-
-def _C1(angle: float) -> np.ndarray:
-    c, s = math.cos(angle), math.sin(angle)
-    return np.array([[1.0, 0.0, 0.0], [0.0, c, s], [0.0, -s, c]])
-
-
-def _C2(angle: float) -> np.ndarray:
-    c, s = math.cos(angle), math.sin(angle)
-    return np.array([[c, 0.0, -s], [0.0, 1.0, 0.0], [s, 0.0, c]])
-
-
-def _C3(angle: float) -> np.ndarray:
-    c, s = math.cos(angle), math.sin(angle)
-    return np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
 def rotation_from_attitude_angles(angles) -> np.ndarray:
     """R_WS from the 1-2-3 attitude angles (roll, pitch, yaw) in rad.
 
     Hughes' sequence, Eq. 2.28: C_ba = C3(θ3) C2(θ2) C1(θ1) with a = W and
-    b = S maps W components into S components, so R_WS = C_baᵀ. This is not
-    Drake's RollPitchYaw (R = Rz·Ry·Rx).
+    b = S maps W components into S components, so R_WS = C_baᵀ, written out
+    term by term from Eq. 2.29. This is not Drake's RollPitchYaw
+    (R = Rz·Ry·Rx).
     """
     theta1, theta2, theta3 = as_finite_vector(angles, "angles")
-    C_SW = _C3(theta3) @ _C2(theta2) @ _C1(theta1)
-    return C_SW.T
+    c1, s1 = math.cos(theta1), math.sin(theta1)
+    c2, s2 = math.cos(theta2), math.sin(theta2)
+    c3, s3 = math.cos(theta3), math.sin(theta3)
+    # Rows of R_WS = columns of C_ba (Eq. 2.29).
+    return np.array(
+        [
+            [c3 * c2, -s3 * c2, s2],
+            [s3 * c1 + c3 * s2 * s1, c3 * c1 - s3 * s2 * s1, -c2 * s1],
+            [s3 * s1 - c3 * s2 * c1, c3 * s1 + s3 * s2 * c1, c2 * c1],
+        ]
+    )
 
 
 def attitude_angles(R_WS) -> np.ndarray:
@@ -315,6 +336,10 @@ def target_in_arm_frame(X_WS, p_WT) -> np.ndarray:
         raise ValueError(f"X_WS must be a 4×4 pose, got shape {X.shape}")
     R_WS = as_rotation_matrix(X[:3, :3], "X_WS rotation")
     p_WS = as_finite_vector(X[:3, 3], "X_WS translation")
-    p_WT = as_finite_vector(p_WT, "p_WT")
-    p_WA = p_WS + R_WS @ p_SA
-    return R_WS.T @ (p_WT - p_WA)
+    return target_in_arm_frame_unchecked(R_WS, p_WS, as_finite_vector(p_WT, "p_WT"))
+
+
+def target_in_arm_frame_unchecked(R_WS: np.ndarray, p_WS: np.ndarray, p_WT: np.ndarray):
+    """:func:`target_in_arm_frame` from R_WS, p_WS and p_WT as ndarrays
+    known to be valid: no checks, for hot paths."""
+    return R_WS.T @ (p_WT - p_WS) - p_SA

@@ -238,3 +238,20 @@ def test_target_in_arm_frame_equation_2_41():
     bad[0, 3] = math.inf
     with pytest.raises(ValueError, match="X_WS"):
         target_in_arm_frame(bad, [0, 0, 0])
+
+
+def test_equation_2_29_is_the_product_of_equation_2_28():
+    """The closed form used by rotation_from_attitude_angles equals
+    C3(θ3) C2(θ2) C1(θ1) built from Hughes' principal rotations."""
+
+    def principal(axis, angle):
+        c, s = math.cos(angle), math.sin(angle)
+        C = np.eye(3)
+        i, j = (axis + 1) % 3, (axis + 2) % 3  # cyclic, as in Hughes
+        C[i, i], C[i, j], C[j, i], C[j, j] = c, s, -s, c
+        return C
+
+    for _ in range(100):
+        angles = rng.uniform(-math.pi, math.pi, 3)
+        C_ba = principal(2, angles[2]) @ principal(1, angles[1]) @ principal(0, angles[0])
+        np.testing.assert_allclose(rotation_from_attitude_angles(angles), C_ba.T, atol=1e-15)

@@ -71,6 +71,10 @@ def test_whole_log_invariants(name):
     assert np.all(log["actuator_torque"][1:][held_off] == 0.0)
 
 
+def result_log_period(name):
+    return _run(name).config.scenario.log_period
+
+
 def test_log_has_every_documented_signal():
     log = _run("test1").log
     for name in (
@@ -94,7 +98,7 @@ def test_log_has_every_documented_signal():
         assert name in log, name
         assert len(log[name]) == len(log["time"])
     assert log["time"][-1] == pytest.approx(20.0)
-    np.testing.assert_allclose(np.diff(log["time"]), 1.0 / 16.0, atol=1e-12)
+    np.testing.assert_allclose(np.diff(log["time"]), result_log_period("test1"), atol=1e-12)
 
 
 def test_phantom_limb_attitude_moves_while_the_com_stays():

@@ -128,10 +128,12 @@ def draw_chaser(path: Path, theta=(0.0, 0.0, 0.0)) -> Path:
     for geometry_id in inspector.GetAllGeometryIds(Role.kIllustration):
         X_WG = query.GetPoseInWorld(geometry_id)
         shape = inspector.GetShape(geometry_id)
-        rgba = inspector.GetIllustrationProperties(geometry_id).GetPropertyOrDefault(
-            "phong", "diffuse", None
-        )
-        colour = (rgba.r(), rgba.g(), rgba.b(), 0.95) if rgba is not None else (0.6,) * 3 + (1,)
+        properties = inspector.GetIllustrationProperties(geometry_id)
+        if properties.HasProperty("phong", "diffuse"):
+            rgba = properties.GetProperty("phong", "diffuse")
+            colour = (rgba.r(), rgba.g(), rgba.b(), 0.95)
+        else:
+            colour = (0.6, 0.6, 0.6, 1.0)
         if isinstance(shape, Box):
             new = _box_faces([shape.width(), shape.depth(), shape.height()], X_WG)
         elif isinstance(shape, Cylinder):

@@ -11,7 +11,7 @@ import numpy as np
 from pydrake.geometry import Meshcat
 from pydrake.systems.analysis import ApplySimulatorConfig, Simulator, SimulatorConfig
 from pydrake.systems.framework import DiagramBuilder
-from pydrake.systems.primitives import LogVectorOutput
+from pydrake.systems.primitives import LogVectorOutput, Multiplexer
 
 from saros_drake.config import ConfigError, SarosConfig, load_config, validate_config
 from saros_drake.diagram import Saros, add_saros
@@ -21,6 +21,7 @@ from saros_drake.kinematics import (
     p_SA,
     rotation_from_attitude_angles,
 )
+from saros_drake.systems.monitors import MONITOR_SIGNALS
 from saros_drake.systems.sequencer import ScenarioSequencer
 
 SCENARIO_DIR = Path(__file__).resolve().parent
@@ -145,7 +146,8 @@ class ScenarioResult:
 
 def build_scenario_diagram(config: SarosConfig, meshcat: Meshcat | None = None):
     """The SAROS diagram with the scenario's sequencer on its inputs and a
-    logger on every logged signal. Returns (diagram, saros, sequencer, loggers)."""
+    logger on every logged signal. Returns (diagram, saros, sequencer,
+    (logger, columns)), ``columns`` naming the logger's rows."""
     builder = DiagramBuilder()
     saros: Saros = add_saros(builder, config, meshcat)
     config = saros.config
@@ -167,13 +169,29 @@ def build_scenario_diagram(config: SarosConfig, meshcat: Meshcat | None = None):
         ("target_position_W", "target_position_W"),
     ):
         builder.Connect(sequencer.GetOutputPort(sequencer_port), saros.inputs[diagram_input])
-    period = config.scenario.log_period
-    loggers = {
-        name: LogVectorOutput(saros.outputs[name], builder, period) for name in LOGGED_OUTPUTS
-    }
-    for name, port in SEQUENCER_OUTPUTS.items():
-        loggers[name] = LogVectorOutput(sequencer.GetOutputPort(port), builder, period)
+    # One logger on one multiplexed vector: a sample then costs one publish
+    # event, and the monitor's signals come from a single cached vector.
+    sources = [
+        (name, saros.outputs[name]) for name in LOGGED_OUTPUTS if name not in MONITOR_SIGNALS
+    ]
+    sources.append(("monitor", saros.monitor.GetOutputPort("signals")))
+    sources += [(name, sequencer.GetOutputPort(port)) for name, port in SEQUENCER_OUTPUTS.items()]
+    mux = builder.AddNamedSystem("log_mux", Multiplexer([port.size() for _, port in sources]))
+    for index, (_, port) in enumerate(sources):
+        builder.Connect(port, mux.get_input_port(index))
+    columns, start = {}, 0
+    for name, port in sources:
+        if name == "monitor":
+            for signal, width in MONITOR_SIGNALS.items():
+                columns[signal] = slice(start, start + width)
+                start += width
+        else:
+            columns[name] = slice(start, start + port.size())
+            start += port.size()
+    logger = LogVectorOutput(mux.get_output_port(), builder, config.scenario.log_period)
+    logger.set_name("log")
     diagram = builder.Build()
+    loggers = (logger, columns)
     return diagram, saros, sequencer, loggers
 
 
@@ -250,12 +268,12 @@ def run_scenario(
 
 
 def _collect_log(loggers, root_context) -> dict[str, np.ndarray]:
-    log = {}
-    for name, logger in loggers.items():
-        data = logger.FindLog(root_context)
-        if "time" not in log:
-            log["time"] = data.sample_times().copy()
-        log[name] = data.data().T.copy()
+    logger, columns = loggers
+    data = logger.FindLog(root_context)
+    samples = data.data().T
+    log = {"time": data.sample_times().copy()}
+    for name, rows in columns.items():
+        log[name] = samples[:, rows].copy()
     for scalar in ("distance_error", "target_reachable", "satellite_control_on", "robot_on"):
         log[scalar] = log[scalar][:, 0]
     return log

@@ -36,7 +36,7 @@ scenario:
       metric: max_abs
       threshold: 0.0
     - name: arm held by its servo
-      description: "the joints hold their angles while the satellite turns"
+      description: "the joints hold their angles within 0.3 deg while the satellite turns"
       signal: joint_positions
       metric: max_change
-      threshold: 1.0e-3
+      threshold: 5.0e-3

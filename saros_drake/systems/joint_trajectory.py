@@ -54,8 +54,8 @@ from saros_drake.config import JointTrajectoryConfig
 from saros_drake.kinematics import (
     ArmGeometry,
     forward_kinematics,
-    inverse_kinematics,
-    target_in_arm_frame,
+    inverse_kinematics_unchecked,
+    target_in_arm_frame_unchecked,
 )
 
 #: Joints of the TRR arm.
@@ -69,6 +69,9 @@ _POSITION_SLACK = 1e-10
 # The report's link lengths (Table 2.1); ArmGeometry is frozen, so sharing
 # one default instance is safe.
 _DEFAULT_GEOMETRY = ArmGeometry()
+# Largest |RᵀR - I| entry of an X_WS input accepted as a rotation.
+_ORTHONORMAL_TOLERANCE = 1e-6
+_IDENTITY = np.eye(3)
 # Results of Ruckig.calculate that mean "a trajectory was computed".
 _SUCCESS = (Result.Working, Result.Finished)
 
@@ -287,22 +290,27 @@ class JointTrajectoryGenerator(LeafSystem):
     # ---------------------------------------------------------------- pieces
 
     def _measured_target(self, context) -> np.ndarray | None:
-        """p_AT from the current inputs, or None when they are not usable."""
+        """p_AT from the current inputs, or None when they are not usable:
+        not finite, or X_WS not a rotation (release builds of Drake do not
+        check that themselves). Cheap checks: this runs every period."""
         p_WT = self._target_port.Eval(context)
-        if not np.all(np.isfinite(p_WT)):
+        X_WS = self._pose_port.Eval(context)
+        R_WS = X_WS.rotation().matrix()
+        p_WS = X_WS.translation()
+        if not math.isfinite(p_WT.sum() + R_WS.sum() + p_WS.sum()):
             return None
-        try:
-            # Checks X_WS: finite, proper rotation. Does not modify it.
-            p_AT = target_in_arm_frame(self._pose_port.Eval(context), p_WT)
-        except ValueError:
+        if np.abs(R_WS.T @ R_WS - _IDENTITY).max() > _ORTHONORMAL_TOLERANCE:
             return None
-        return p_AT if np.all(np.isfinite(p_AT)) else None
+        return target_in_arm_frame_unchecked(R_WS, p_WS, p_WT)
 
     def _joint_goal(self, p_AT: np.ndarray, theta1: float) -> tuple[np.ndarray, bool]:
         """The IK joint target clamped into the limits, and its reachability."""
-        solution = inverse_kinematics(p_AT, self._geometry, theta1_on_axis=float(theta1))
-        goal = np.clip(solution.theta, self._q_min, self._q_max)
-        return goal, solution.reachable and np.array_equal(goal, solution.theta)
+        theta, reachable = inverse_kinematics_unchecked(
+            float(p_AT[0]), float(p_AT[1]), float(p_AT[2]), self._geometry, float(theta1)
+        )
+        solution = np.array(theta)
+        goal = np.clip(solution, self._q_min, self._q_max)
+        return goal, reachable and np.array_equal(goal, solution)
 
     def _trajectory(
         self, interface, q, v, a, goal=None, synchronization=Synchronization.No
@@ -353,14 +361,12 @@ class JointTrajectoryGenerator(LeafSystem):
         return brake
 
     def _brake_step(self, q, v, a):
+        if not (v.any() or a.any()):
+            return q, v, a  # at rest already: nothing to brake
         return self._clipped(*self._sample(self._brake(q, v, a)))
 
     def _brake_stays_inside(self, q, v, a) -> bool:
-        extrema = self._brake(q, v, a).position_extrema
-        return all(
-            bound.min >= low - _POSITION_SLACK and bound.max <= high + _POSITION_SLACK
-            for bound, low, high in zip(extrema, self._q_min, self._q_max, strict=True)
-        )
+        return self._inside(self._brake(q, v, a).position_extrema)
 
     def _move_step(self, q, v, a, goal):
         """One period towards ``goal``, or of the brake (module docstring)."""
@@ -373,9 +379,18 @@ class JointTrajectoryGenerator(LeafSystem):
                 break
         if move is not None:
             candidate = self._sample(move, goal)
-            if self._brake_stays_inside(*candidate):
+            # A move whose whole path stays inside the limits needs no brake
+            # check: the brake from any of its states is the shortest way to
+            # rest and goes no further than the move itself does.
+            if self._inside(move.position_extrema) or self._brake_stays_inside(*candidate):
                 return self._clipped(*candidate)
         return self._brake_step(q, v, a)
+
+    def _inside(self, extrema) -> bool:
+        return all(
+            bound.min >= low - _POSITION_SLACK and bound.max <= high + _POSITION_SLACK
+            for bound, low, high in zip(extrema, self._q_min, self._q_max, strict=True)
+        )
 
     def _clipped(self, q, v, a):
         # The brake check allows _POSITION_SLACK of rounding; the clip removes
