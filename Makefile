@@ -27,8 +27,10 @@ $(STAMP): $(VENV_PYTHON) pyproject.toml
 	$(VENV_PYTHON) -m pip install --quiet -e ".[test]"
 	touch $(STAMP)
 
+# The main job on its default scenario: Simulation 5, every test of the
+# report's Test Plan 2.0 in sequence; outputs under runs/.
 demo: $(STAMP)
-	$(VENV)/bin/saros
+	$(VENV)/bin/saros run simulation5
 
 # pytest exits 5 when it collects nothing; that is not a failure of ours to
 # hide, but it must not read as a crash either: say so and exit 0.

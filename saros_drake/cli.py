@@ -1,17 +1,140 @@
-"""The ``saros`` command line: argument parsing and exit codes, nothing else."""
+"""The ``saros`` command line: argument parsing and exit codes, nothing else.
 
-from __future__ import annotations
+Exit codes: 0 every criterion passed; 1 a criterion failed (or the run
+stopped early); 2 bad input (unknown scenario, bad file, bad option), with a
+one-line message naming what is wrong.
+"""
 
 import argparse
+import math
 import sys
+import time
 from pathlib import Path
 
 EXIT_OK = 0
 EXIT_CRITERIA_FAILED = 1
 EXIT_BAD_INPUT = 2
 
+DEFAULT_SCENARIO = "simulation5"
 
-def _model(args: argparse.Namespace) -> int:
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with a one-line error message (exit code 2 as usual)."""
+
+    def error(self, message):
+        self.exit(EXIT_BAD_INPUT, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
+class ProgressBar:
+    """Simulated time against the scenario's duration, on a terminal only.
+
+    Quiet when ``stream`` is not a terminal, and until the run has taken
+    ``delay`` seconds of wall time (short runs print nothing).
+    """
+
+    def __init__(self, stream=sys.stderr, *, delay: float = 2.0, width: int = 40):
+        self._stream = stream
+        self._enabled = hasattr(stream, "isatty") and stream.isatty()
+        self._delay = delay
+        self._width = width
+        self._start = time.monotonic()
+        self._shown = False
+
+    def __call__(self, sim_time: float, duration: float) -> None:
+        if not self._enabled:
+            return
+        elapsed = time.monotonic() - self._start
+        if elapsed < self._delay and sim_time < duration:
+            return
+        if not self._shown and sim_time >= duration:
+            return  # finished before the delay: stay quiet
+        filled = int(self._width * sim_time / duration)
+        bar = "#" * filled + "." * (self._width - filled)
+        self._stream.write(
+            f"\r[{bar}] {sim_time:7.1f} / {duration:g} s simulated, {elapsed:5.1f} s"
+        )
+        self._shown = True
+        if sim_time >= duration:
+            self._stream.write("\n")
+        self._stream.flush()
+
+
+def _realtime_rate(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a number, got {text!r}") from None
+    if not (math.isfinite(value) and value >= 0.0):
+        raise argparse.ArgumentTypeError(f"must be a finite number >= 0, got {text!r}")
+    return value
+
+
+def _run(args) -> int:
+    from saros_drake.config import ConfigError
+    from saros_drake.outputs.run_files import default_run_dir, write_run_files
+    from saros_drake.scenarios import resolve_scenario, run_scenario
+
+    try:
+        config = resolve_scenario(args.scenario)
+    except ConfigError as error:
+        print(f"saros run: error: {error}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    out_dir = Path(args.out) if args.out else default_run_dir(config.scenario.name)
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        print(f"saros run: error: cannot create --out {str(out_dir)!r}: {error}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+
+    meshcat = None
+    if args.meshcat:
+        from saros_drake.visualization import start_meshcat
+
+        meshcat = start_meshcat()
+        print(f"Meshcat: {meshcat.web_url()}")
+    print(f"running {config.scenario.name}: {config.scenario.description}")
+    try:
+        result = run_scenario(
+            config, realtime_rate=args.realtime_rate, meshcat=meshcat, progress=ProgressBar()
+        )
+    except ConfigError as error:
+        print(f"saros run: error: {error}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    files = write_run_files(result, out_dir, replay=not args.no_replay)
+
+    duration = config.scenario.duration
+    print(
+        f"simulated {duration:g} s in {result.wall_time:.2f} s "
+        f"({duration / max(result.wall_time, 1e-9):.0f}x real time)"
+    )
+    if result.error:
+        print(f"FATAL: {result.error}")
+    for criterion in result.criteria:
+        status = "pass" if criterion.passed else "FAIL"
+        print(
+            f"  {status:4} {criterion.name}: {criterion.measured:.6g} "
+            f"{criterion.comparison} {criterion.threshold:.6g}"
+        )
+    print(f"{'PASS' if result.passed else 'FAIL'}: outputs in {out_dir}/")
+    print(f"  protocol: {files['protocol']}")
+    print(f"  log:      {files['log']} (and log.npz)")
+    if "replay" in files:
+        print(f"  replay:   {files['replay']} (open in a browser, no server needed)")
+    figures = sorted(path.name for path in files.values() if path.suffix == ".png")
+    print(f"  figures:  {', '.join(figures)}")
+    return EXIT_OK if result.passed else EXIT_CRITERIA_FAILED
+
+
+def _list(args) -> int:
+    from saros_drake.scenarios import list_scenarios, resolve_scenario
+
+    for name in list_scenarios():
+        scenario = resolve_scenario(name).scenario
+        print(f"{name:<12} {scenario.duration:6g} s  {scenario.description}")
+    return EXIT_OK
+
+
+def _model(args) -> int:
     from saros_drake.outputs.model_picture import chaser_summary, draw_chaser, format_summary
 
     print(format_summary(chaser_summary()))
@@ -20,28 +143,88 @@ def _model(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _bench(args) -> int:
+    from saros_drake.bench import bench_scenarios
+    from saros_drake.config import ConfigError
+
+    try:
+        bench_scenarios(args.scenarios or None, profile=not args.no_profile)
+    except ConfigError as error:
+        print(f"saros bench: error: {error}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    return EXIT_OK
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="saros",
         description=(
-            "SAROS: a free-floating chaser satellite with a three-joint TRR arm, "
-            "simulated as a Drake diagram."
+            "SAROS: a chaser satellite with a three-joint TRR arm reaching for a target's "
+            "handle, simulated as a Drake diagram. Without a command, runs "
+            f"'saros run {DEFAULT_SCENARIO}'."
         ),
+        epilog="Exit codes: 0 all criteria passed, 1 a criterion failed, 2 bad input.",
     )
-    commands = parser.add_subparsers(dest="command", metavar="COMMAND")
+    commands = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+
+    run = commands.add_parser(
+        "run",
+        help="run a scenario and write its log, figures, replay and test protocol",
+        description=(
+            "Run a scenario (a shipped name from 'saros list' or a YAML file) and write "
+            "log.csv, log.npz, the chapter-3 figures (PNG), replay.html and protocol.md "
+            "into its output directory."
+        ),
+        epilog="Exit codes: 0 all criteria passed, 1 a criterion failed, 2 bad input.",
+    )
+    run.add_argument(
+        "scenario",
+        nargs="?",
+        default=DEFAULT_SCENARIO,
+        help=f"shipped scenario name or path to a scenario YAML (default: {DEFAULT_SCENARIO})",
+    )
+    run.add_argument(
+        "--out", metavar="DIR", help="output directory (default: runs/<scenario>-<timestamp>/)"
+    )
+    run.add_argument(
+        "--meshcat", action="store_true", help="show the run live in Meshcat (localhost)"
+    )
+    run.add_argument(
+        "--realtime-rate",
+        type=_realtime_rate,
+        default=0.0,
+        metavar="R",
+        help="pace the simulation at R times wall time (default 0: as fast as possible)",
+    )
+    run.add_argument("--no-replay", action="store_true", help="do not write replay.html")
+    run.set_defaults(handler=_run)
+
+    listing = commands.add_parser("list", help="list the shipped scenarios")
+    listing.set_defaults(handler=_list)
+
     model = commands.add_parser(
         "model", help="print the chaser's mass properties and draw it at theta = 0"
     )
-    model.add_argument("--out", default="runs", help="directory for chaser.png (default: runs/)")
+    model.add_argument("--out", default="runs", metavar="DIR", help="directory for chaser.png")
     model.set_defaults(handler=_model)
+
+    bench = commands.add_parser(
+        "bench", help="simulated seconds per wall second of each scenario, and where time goes"
+    )
+    bench.add_argument("scenarios", nargs="*", help="scenario names (default: all shipped)")
+    bench.add_argument(
+        "--no-profile", action="store_true", help="skip the per-system time breakdown"
+    )
+    bench.set_defaults(handler=_bench)
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if not argv or argv[0] not in {"run", "list", "model", "bench", "-h", "--help"}:
+        argv = ["run", *argv]
     args = parser.parse_args(argv)
-    if args.command is None:
-        args = parser.parse_args(["model", *(argv or [])])
     return args.handler(args)
 
 

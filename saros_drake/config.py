@@ -450,6 +450,16 @@ def validate_config(config: SarosConfig, source: str = "config") -> SarosConfig:
             raise ConfigError(
                 f"{source}: {where}.comparison = {criterion.comparison!r} must be '<=' or '>='"
             )
+        if not 0.0 <= criterion.start <= scenario.duration:
+            raise ConfigError(
+                f"{source}: {where}.start = {criterion.start!r} is outside the run "
+                f"[0, {scenario.duration!r}] s"
+            )
+        if criterion.end is not None and not criterion.end <= scenario.duration:
+            raise ConfigError(
+                f"{source}: {where}.end = {criterion.end!r} is after the run's end "
+                f"({scenario.duration!r} s)"
+            )
         if criterion.end is not None and criterion.end < criterion.start:
             raise ConfigError(
                 f"{source}: {where}.end = {criterion.end!r} is before start = {criterion.start!r}"

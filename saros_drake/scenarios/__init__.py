@@ -2,9 +2,11 @@
 ``run_scenario`` and the pass criteria."""
 
 import copy
+import datetime
+import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -25,6 +27,8 @@ from saros_drake.systems.monitors import MONITOR_SIGNALS
 from saros_drake.systems.sequencer import ScenarioSequencer
 
 SCENARIO_DIR = Path(__file__).resolve().parent
+# Simulated seconds between progress reports.
+_PROGRESS_STEP = 1.0
 
 #: Logged signals: name -> (diagram output, or sequencer output, its size).
 LOGGED_OUTPUTS = (
@@ -134,6 +138,11 @@ class ScenarioResult:
         passed: whether every criterion passed.
         switch_times: the times (s) at which a command changed.
         wall_time: seconds the simulation took.
+        started_at, finished_at: local wall-clock time of the run's start
+            and end (for the test protocol).
+        error: why the simulation stopped before the scenario's end (the
+            log then holds what was simulated, and ``passed`` is False);
+            empty when it ran to the end.
     """
 
     config: SarosConfig
@@ -142,6 +151,9 @@ class ScenarioResult:
     passed: bool
     switch_times: np.ndarray
     wall_time: float
+    started_at: datetime.datetime
+    finished_at: datetime.datetime
+    error: str = ""
 
 
 def build_scenario_diagram(config: SarosConfig, meshcat: Meshcat | None = None):
@@ -236,20 +248,28 @@ def run_scenario(
     context = simulator.get_mutable_context()
     saros.set_initial_state(context)
     duration = config.scenario.duration
+    started_at = datetime.datetime.now().astimezone()
     start = time.perf_counter()
     simulator.Initialize()
     if meshcat is not None:
         meshcat.StartRecording()
-    step = 1.0
+    error = ""
     t = 0.0
-    while t < duration:
-        t = min(duration, t + step)
-        simulator.AdvanceTo(t)
-        if progress is not None:
-            progress(t, duration)
+    try:
+        while t < duration:
+            t = min(duration, t + _PROGRESS_STEP)
+            simulator.AdvanceTo(t)
+            if progress is not None:
+                progress(t, duration)
+    except (RuntimeError, ValueError, SystemExit) as failure:
+        # Drake reports some failures as SystemExit; keep what was simulated.
+        error = f"simulation stopped at t = {context.get_time():.6g} s: " + " ".join(
+            str(failure).split()
+        )
     if meshcat is not None:
         meshcat.StopRecording()
     wall_time = time.perf_counter() - start
+    finished_at = datetime.datetime.now().astimezone()
 
     log = _collect_log(loggers, context)
     _add_limit_ratios(log, config)
@@ -257,13 +277,18 @@ def run_scenario(
     criteria = [
         evaluate_criterion(criterion, log, duration) for criterion in config.scenario.criteria
     ]
+    if error:
+        criteria = [replace(c, passed=False) for c in criteria]
     return ScenarioResult(
         config=config,
         log=log,
         criteria=criteria,
-        passed=all(result.passed for result in criteria),
+        passed=not error and all(result.passed for result in criteria),
         switch_times=sequencer.switch_times,
         wall_time=wall_time,
+        started_at=started_at,
+        finished_at=finished_at,
+        error=error,
     )
 
 
@@ -349,12 +374,12 @@ def evaluate_criterion(criterion, log: dict[str, np.ndarray], duration: float) -
     end = duration if criterion.end is None else criterion.end
     time_s = log["time"]
     window = (time_s >= criterion.start - 1e-9) & (time_s <= end + 1e-9)
-    if not window.any():
-        raise ConfigError(
-            f"criterion {criterion.name!r}: no samples in [{criterion.start}, {end}] s"
-        )
     metric = criterion.metric
-    if metric == "overshoot":
+    if not window.any():
+        # Only a run that stopped early has no samples in a window that
+        # validate_config accepted: nothing measured, nothing passed.
+        measured = math.nan
+    elif metric == "overshoot":
         measured = _overshoot(values[window], reference[window], criterion.name)
     else:
         x = values[window] if reference is None else values[window] - reference[window]

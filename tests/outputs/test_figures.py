@@ -1,0 +1,157 @@
+"""The chapter 3 figures: every kind is written, readable and not blank, from
+a real (short) run, from constant and all-zero logs, and bad logs are refused."""
+
+import dataclasses
+import time
+import warnings
+
+import matplotlib.image
+import matplotlib.pyplot as plt
+import numpy as np
+import pytest
+
+from saros_drake import run_scenario
+from saros_drake.config import Event
+from saros_drake.outputs.figures import (
+    FIGURE_FILES,
+    REPORT_FIGURES,
+    _length_unit,
+    _tag_rows,
+    write_figures,
+)
+from saros_drake.scenarios import resolve_scenario
+
+DOCUMENTED = {
+    "roll": "roll.png",
+    "pitch": "pitch.png",
+    "yaw": "yaw.png",
+    "actuator_torque": "actuator_torque.png",
+    "robot_torque_on_satellite": "robot_torque_on_satellite.png",
+    "robot_torque_on_satellite_3d": "robot_torque_on_satellite_3d.png",
+    "triggers": "triggers.png",
+    "joint_positions": "joint_positions.png",
+    "joint_velocities": "joint_velocities.png",
+    "joint_accelerations": "joint_accelerations.png",
+    "distance_error": "distance_error.png",
+    "ensemble_inertia": "ensemble_inertia.png",
+    "ensemble_com_3d": "ensemble_com_3d.png",
+}
+DURATION = 15.0  # s: test6's robot starts at 2 s, so the arm moves in the window.
+
+
+@pytest.fixture(scope="module")
+def short_run():
+    config = resolve_scenario("test6")
+    config.scenario.duration = DURATION
+    # Two close extra events (a command that does not change) so the tags stagger.
+    config.scenario.events.append(Event(time=2.2, note="close event A"))
+    config.scenario.events.append(Event(time=9.0, robot=True, note="close event B"))
+    return run_scenario(config)
+
+
+@pytest.fixture(scope="module")
+def written(short_run, tmp_path_factory):
+    out_dir = tmp_path_factory.mktemp("figures")
+    open_before = plt.get_fignums()
+    start = time.perf_counter()
+    paths = write_figures(short_run, out_dir)
+    elapsed = time.perf_counter() - start
+    return out_dir, paths, elapsed, open_before
+
+
+def _assert_readable_picture(path, *, min_coloured=0.0):
+    image = matplotlib.image.imread(path)
+    height, width = image.shape[:2]
+    assert width > 600 and height > 300, (path.name, image.shape)
+    rgb = image[..., :3]
+    levels = (rgb * 255).round().astype(np.int32)
+    colours = np.unique(levels[..., 0] << 16 | levels[..., 1] << 8 | levels[..., 2])
+    assert len(colours) >= 50, (path.name, len(colours))
+    non_white = np.mean(np.any(rgb < 0.95, axis=-1))
+    assert 0.02 < non_white < 0.9, (path.name, non_white)
+    # The data are drawn in colour; text, axes and event markers are grey.
+    coloured = np.mean(rgb.max(axis=-1) - rgb.min(axis=-1) > 0.2)
+    assert coloured > min_coloured, (path.name, coloured)
+
+
+def test_kinds_and_file_names_are_the_documented_ones(written):
+    out_dir, paths, _, _ = written
+    assert FIGURE_FILES == DOCUMENTED
+    assert list(paths) == list(DOCUMENTED)
+    for kind, path in paths.items():
+        assert path == out_dir / DOCUMENTED[kind]
+    assert sorted(p.name for p in out_dir.iterdir()) == sorted(DOCUMENTED.values())
+
+
+def test_every_png_is_a_readable_nonblank_picture(written):
+    _, paths, _, _ = written
+    for path in paths.values():
+        _assert_readable_picture(path, min_coloured=0.002)
+
+
+def test_figures_are_fast_and_leave_no_open_figures(written):
+    _, _, elapsed, open_before = written
+    assert elapsed < 6.0, f"{elapsed:.2f} s for {len(DOCUMENTED)} figures"
+    assert plt.get_fignums() == open_before
+
+
+def test_report_figures_cover_chapter_3_and_figs_2_8_2_9():
+    numbers = {number for references in REPORT_FIGURES.values() for number, _ in references}
+    assert numbers == {"2.8", "2.9"} | {f"3.{i}" for i in range(1, 36)}
+    assert set(REPORT_FIGURES) == set(DOCUMENTED)
+    scenarios = {s for refs in REPORT_FIGURES.values() for _, s in refs} - {None}
+    assert scenarios == {f"simulation{i}" for i in range(1, 6)}
+
+
+@pytest.mark.parametrize("fill", ["first_row", "zeros"])
+def test_constant_logs_draw_without_warnings(short_run, tmp_path, fill):
+    """Constant signals (and an all-zero log: zero CoM drift, no positive
+    distance for the log axis) give no singular-limit or log-scale warnings."""
+    log = {}
+    for name, values in short_run.log.items():
+        values = np.asarray(values)
+        if name != "time":
+            values = np.broadcast_to(values[:1], values.shape).copy()
+            if fill == "zeros":
+                values[:] = 0.0
+        log[name] = values
+    constant = dataclasses.replace(short_run, log=log)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        paths = write_figures(constant, tmp_path)
+    assert list(paths) == list(DOCUMENTED)
+    for path in paths.values():
+        _assert_readable_picture(path, min_coloured=0.0005)
+
+
+@pytest.mark.parametrize("samples", [0, 1])
+def test_short_logs_are_refused(short_run, tmp_path, samples):
+    log = {name: np.asarray(values)[:samples] for name, values in short_run.log.items()}
+    with pytest.raises(ValueError, match=rf"'time'\] has {samples} sample"):
+        write_figures(dataclasses.replace(short_run, log=log), tmp_path)
+    assert not list(tmp_path.iterdir())
+
+
+def test_missing_or_misshapen_signals_are_named(short_run, tmp_path):
+    log = dict(short_run.log)
+    del log["ensemble_inertia_S"]
+    with pytest.raises(ValueError, match="ensemble_inertia_S"):
+        write_figures(dataclasses.replace(short_run, log=log), tmp_path)
+    log = dict(short_run.log)
+    log["joint_velocities"] = log["joint_velocities"][:-1]
+    with pytest.raises(ValueError, match="joint_velocities"):
+        write_figures(dataclasses.replace(short_run, log=log), tmp_path)
+
+
+def test_close_event_tags_stagger_into_rows():
+    assert _tag_rows([2.0, 2.2, 2.3, 9.0, 9.1], gap=0.5) == [0, 1, 2, 0, 1]
+    assert _tag_rows([20.0, 80.0, 100.0], gap=8.0) == [0, 0, 0]
+    # The short run's switches at 2.0 and 2.2 s are closer than 2.5 % of 15 s.
+    assert _tag_rows([2.0, 2.2, 9.0], gap=0.025 * DURATION) == [0, 1, 0]
+
+
+def test_com_scale_is_chosen_from_the_drift():
+    assert _length_unit(2.3e-8) == (1e-9, "nm")
+    assert _length_unit(4e-6) == (1e-6, "µm")
+    assert _length_unit(5e-3) == (1e-3, "mm")
+    assert _length_unit(0.0) == (1e-3, "mm")
