@@ -125,6 +125,47 @@ def _run(args) -> int:
     return EXIT_OK if result.passed else EXIT_CRITERIA_FAILED
 
 
+def _hil(args) -> int:
+    from saros_drake.config import ConfigError
+    from saros_drake.hil.run import run_hil, timing_markdown, write_timing_csv
+    from saros_drake.outputs.protocol import ProtocolExtras
+    from saros_drake.outputs.run_files import default_run_dir, write_run_files
+
+    try:
+        hil = run_hil(args.scenario, epos=args.epos, listen=args.listen, duration=args.duration)
+    except ConfigError as error:
+        print(f"saros hil: error: {error}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    result = hil.result
+    out_dir = Path(args.out) if args.out else default_run_dir(f"hil-{result.config.scenario.name}")
+    extras = ProtocolExtras(
+        sections={"Real time and the EPOS link": timing_markdown(hil)},
+        remarks=f"HIL run against {result.config.hil.epos_address}",
+    )
+    files = write_run_files(result, out_dir, replay=not args.no_replay, extras=extras)
+    write_timing_csv(hil, out_dir / "timing.csv")
+    print("\n".join(hil.summary_lines()))
+    if result.error:
+        print(f"FATAL: {result.error}")
+    for criterion in result.criteria:
+        status = "pass" if criterion.passed else "FAIL"
+        print(
+            f"  {status:4} {criterion.name}: {criterion.measured:.6g} "
+            f"{criterion.comparison} {criterion.threshold:.6g}"
+        )
+    print(
+        f"{'PASS' if result.passed else 'FAIL'}: outputs in {out_dir}/ "
+        f"(protocol {files['protocol'].name}, timing.csv)"
+    )
+    return EXIT_OK if result.passed else EXIT_CRITERIA_FAILED
+
+
+def _epos_mock(args) -> int:
+    from saros_drake.hil.epos_mock import main as mock_main
+
+    return mock_main(args.mock_args)
+
+
 def _list(args) -> int:
     from saros_drake.scenarios import list_scenarios, resolve_scenario
 
@@ -199,6 +240,48 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--no-replay", action="store_true", help="do not write replay.html")
     run.set_defaults(handler=_run)
 
+    hil = commands.add_parser(
+        "hil",
+        help="run a scenario in real time with the EPOS facility (or saros epos-mock)",
+        description=(
+            "Run a scenario at real-time rate 1.0, streaming the chaser state to EPOS at "
+            "250 Hz and taking target states back; writes the run's files plus timing.csv."
+        ),
+        epilog="Exit codes: 0 all criteria passed, 1 a criterion failed or the run aborted, "
+        "2 bad input.",
+    )
+    hil.add_argument(
+        "scenario",
+        nargs="?",
+        default="test6",
+        help="shipped scenario name or YAML path (default: test6)",
+    )
+    hil.add_argument(
+        "--epos", required=True, metavar="HOST:PORT", help="where chaser states are sent"
+    )
+    hil.add_argument(
+        "--listen",
+        metavar="HOST:PORT",
+        help="where target states are received (default: the scenario's, 127.0.0.1:25001)",
+    )
+    hil.add_argument(
+        "--duration",
+        type=float,
+        metavar="S",
+        help="stop after S simulated seconds (default: the scenario's)",
+    )
+    hil.add_argument("--out", metavar="DIR", help="output directory")
+    hil.add_argument("--no-replay", action="store_true", help="do not write replay.html")
+    hil.set_defaults(handler=_hil)
+
+    mock = commands.add_parser(
+        "epos-mock",
+        help="emulate the EPOS facility on loopback (see saros epos-mock --help)",
+        add_help=False,
+    )
+    mock.add_argument("mock_args", nargs=argparse.REMAINDER)
+    mock.set_defaults(handler=_epos_mock)
+
     listing = commands.add_parser("list", help="list the shipped scenarios")
     listing.set_defaults(handler=_list)
 
@@ -222,7 +305,16 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     argv = sys.argv[1:] if argv is None else list(argv)
-    if not argv or argv[0] not in {"run", "list", "model", "bench", "-h", "--help"}:
+    if not argv or argv[0] not in {
+        "run",
+        "hil",
+        "epos-mock",
+        "list",
+        "model",
+        "bench",
+        "-h",
+        "--help",
+    }:
         argv = ["run", *argv]
     args = parser.parse_args(argv)
     return args.handler(args)

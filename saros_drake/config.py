@@ -213,6 +213,53 @@ class ScenarioConfig:
 
 
 @dataclass
+class HilConfig:
+    """The real-time link to the EPOS facility (``saros hil``).
+
+    The facility frame F is placed by ``X_FW``: a point p_W of the simulation
+    is commanded at p_F = X_FW p_W. The commanded chaser pose is checked
+    against the facility's workspace box and speed/acceleration envelope
+    every cycle; a pose outside it is clamped and flagged.
+    """
+
+    #: Chaser-state send rate (Hz). 250 Hz is EPOS's command rate; its period
+    #: 4 ms is not exact in binary, so cycle k is always scheduled at
+    #: t0 + k/rate (never by adding periods up), which cannot drift.
+    rate: float = 250.0
+    #: Where chaser states go: "HOST:PORT".
+    epos_address: str = "127.0.0.1:25000"
+    #: Where target states are received: "HOST:PORT" (loopback by default).
+    listen_address: str = "127.0.0.1:25001"
+    #: The only sender accepted: "HOST" or "HOST:PORT"; empty = the host of
+    #: ``epos_address``, any port.
+    peer: str = ""
+    #: Facility frame pose: position of W's origin in F (m) ...
+    p_FW: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
+    #: ... and the 1-2-3 angles of R_FW (rad).
+    attitude_FW: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
+    #: Facility workspace for the chaser position p_FS, a box (m).
+    workspace_min_F: list[float] = field(default_factory=lambda: [-5.0, -5.0, -5.0])
+    workspace_max_F: list[float] = field(default_factory=lambda: [5.0, 5.0, 5.0])
+    #: Envelope of the commanded motion: speed (m/s), acceleration (m/s²),
+    #: angular speed (rad/s).
+    max_speed: float = 0.5
+    max_acceleration: float = 1.0
+    max_angular_speed: float = 0.5
+    #: Target data older than this (s of simulated time) is stale: the arm
+    #: comes to rest and the attitude controller holds the current attitude.
+    stale_timeout: float = 0.2
+    #: Where the arm's target comes from: "facility" (target states) or
+    #: "input" (the diagram's target_position_W input).
+    target_source: str = "facility"
+    #: A cycle later than this (s) counts as a deadline miss.
+    lateness_limit: float = 0.004
+    #: What a run of misses does: "warn", or "abort" after
+    #: ``abort_after_misses`` consecutive misses (like KUKA RSI).
+    miss_policy: str = "abort"
+    abort_after_misses: int = 25
+
+
+@dataclass
 class SarosConfig:
     """Everything one run needs."""
 
@@ -223,6 +270,7 @@ class SarosConfig:
     initial_state: InitialState = field(default_factory=InitialState)
     target: TargetConfig = field(default_factory=TargetConfig)
     scenario: ScenarioConfig = field(default_factory=ScenarioConfig)
+    hil: HilConfig = field(default_factory=HilConfig)
 
 
 METRICS = (
@@ -413,6 +461,8 @@ def validate_config(config: SarosConfig, source: str = "config") -> SarosConfig:
     _sized(config.target.position_W, 3, "target.position_W", source)
     _sized(config.target.attitude, 3, "target.attitude", source)
 
+    _validate_hil(config.hil, source)
+
     scenario = config.scenario
     if scenario.duration <= 0.0:
         raise ConfigError(f"{source}: scenario.duration must be > 0 s, got {scenario.duration!r}")
@@ -465,3 +515,65 @@ def validate_config(config: SarosConfig, source: str = "config") -> SarosConfig:
                 f"{source}: {where}.end = {criterion.end!r} is before start = {criterion.start!r}"
             )
     return config
+
+
+def parse_address(text: str, where: str, *, port_required: bool = True) -> tuple[str, int | None]:
+    """ "HOST:PORT" (or "HOST" when the port is optional) as (host, port).
+
+    Raises:
+        ConfigError: naming ``where`` and the text.
+    """
+    host, colon, port_text = text.rpartition(":")
+    if not colon:
+        host, port_text = text, ""
+    if not host:
+        raise ConfigError(f"{where} = {text!r} must be HOST:PORT")
+    if not port_text:
+        if port_required:
+            raise ConfigError(f"{where} = {text!r} must be HOST:PORT")
+        return host, None
+    try:
+        port = int(port_text)
+    except ValueError:
+        raise ConfigError(f"{where} = {text!r}: port {port_text!r} is not a number") from None
+    if not 0 <= port <= 65535:
+        raise ConfigError(f"{where} = {text!r}: port {port} is outside 0..65535")
+    return host, port
+
+
+def _validate_hil(hil: HilConfig, source: str) -> None:
+    if not hil.rate > 0.0:
+        raise ConfigError(f"{source}: hil.rate must be > 0 Hz, got {hil.rate!r}")
+    parse_address(hil.epos_address, f"{source}: hil.epos_address")
+    parse_address(hil.listen_address, f"{source}: hil.listen_address")
+    if hil.peer:
+        parse_address(hil.peer, f"{source}: hil.peer", port_required=False)
+    for name in ("p_FW", "attitude_FW", "workspace_min_F", "workspace_max_F"):
+        _sized(getattr(hil, name), 3, f"hil.{name}", source)
+    for index, (low, high) in enumerate(zip(hil.workspace_min_F, hil.workspace_max_F, strict=True)):
+        if not low < high:
+            raise ConfigError(
+                f"{source}: hil.workspace_min_F[{index}] = {low!r} must be below "
+                f"workspace_max_F[{index}] = {high!r}"
+            )
+    for name in (
+        "max_speed",
+        "max_acceleration",
+        "max_angular_speed",
+        "stale_timeout",
+        "lateness_limit",
+    ):
+        if not getattr(hil, name) > 0.0:
+            raise ConfigError(f"{source}: hil.{name} must be > 0, got {getattr(hil, name)!r}")
+    if hil.target_source not in ("facility", "input"):
+        raise ConfigError(
+            f"{source}: hil.target_source = {hil.target_source!r} must be 'facility' or 'input'"
+        )
+    if hil.miss_policy not in ("warn", "abort"):
+        raise ConfigError(
+            f"{source}: hil.miss_policy = {hil.miss_policy!r} must be 'warn' or 'abort'"
+        )
+    if hil.abort_after_misses < 1:
+        raise ConfigError(
+            f"{source}: hil.abort_after_misses must be >= 1, got {hil.abort_after_misses!r}"
+        )

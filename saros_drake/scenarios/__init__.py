@@ -12,8 +12,8 @@ from pathlib import Path
 import numpy as np
 from pydrake.geometry import Meshcat
 from pydrake.systems.analysis import ApplySimulatorConfig, Simulator, SimulatorConfig
-from pydrake.systems.framework import DiagramBuilder
-from pydrake.systems.primitives import LogVectorOutput, Multiplexer
+from pydrake.systems.framework import Diagram, DiagramBuilder
+from pydrake.systems.primitives import LogVectorOutput, Multiplexer, VectorLogSink
 
 from saros_drake.config import ConfigError, SarosConfig, load_config, validate_config
 from saros_drake.diagram import Saros, add_saros
@@ -71,7 +71,7 @@ DERIVED_SIGNALS = (
 LOG_SIGNALS = ("time", *LOGGED_OUTPUTS, *SEQUENCER_OUTPUTS, *DERIVED_SIGNALS)
 
 
-def _check_criteria_signals(config: SarosConfig) -> None:
+def check_criteria_signals(config: SarosConfig) -> None:
     for index, criterion in enumerate(config.scenario.criteria):
         for field_name in ("signal", "reference"):
             name = getattr(criterion, field_name)
@@ -156,16 +156,29 @@ class ScenarioResult:
     error: str = ""
 
 
-def build_scenario_diagram(config: SarosConfig, meshcat: Meshcat | None = None):
-    """The SAROS diagram with the scenario's sequencer on its inputs and a
-    logger on every logged signal. Returns (diagram, saros, sequencer,
-    (logger, columns)), ``columns`` naming the logger's rows."""
+@dataclass(frozen=True)
+class ScenarioDiagram:
+    """A scenario's diagram: the SAROS systems (``saros``, from ``add``), the
+    sequencer on their inputs, and one logger whose rows ``columns`` names."""
+
+    diagram: Diagram
+    saros: Saros
+    sequencer: ScenarioSequencer
+    logger: VectorLogSink
+    columns: dict[str, slice]
+
+
+def build_scenario_diagram(
+    config: SarosConfig, meshcat: Meshcat | None = None, *, add=add_saros
+) -> ScenarioDiagram:
+    """The SAROS diagram (``add(builder, config, meshcat)``, by default
+    :func:`add_saros`) with the scenario's sequencer on its inputs and a
+    logger on every logged signal."""
     builder = DiagramBuilder()
-    saros: Saros = add_saros(builder, config, meshcat)
+    saros = add(builder, config, meshcat)
     config = saros.config
-    handle_offset = saros.target.handle.GetFixedPoseInBodyFrame()
     plant_context = saros.plant.CreateDefaultContext()
-    p_WH = (saros.target.body.EvalPoseInWorld(plant_context) @ handle_offset).translation()
+    p_WH = saros.target.handle.CalcPoseInWorld(plant_context).translation()
     sequencer = builder.AddNamedSystem(
         "sequencer",
         ScenarioSequencer(
@@ -174,13 +187,13 @@ def build_scenario_diagram(config: SarosConfig, meshcat: Meshcat | None = None):
             initial_target_W=p_WH,
         ),
     )
-    for sequencer_port, diagram_input in (
-        ("satellite_control_enable", "satellite_control_enable"),
-        ("attitude_command", "attitude_command"),
-        ("robot_enable", "robot_enable"),
-        ("target_position_W", "target_position_W"),
+    for name in (
+        "satellite_control_enable",
+        "attitude_command",
+        "robot_enable",
+        "target_position_W",
     ):
-        builder.Connect(sequencer.GetOutputPort(sequencer_port), saros.inputs[diagram_input])
+        builder.Connect(sequencer.GetOutputPort(name), saros.inputs[name])
     # One logger on one multiplexed vector: a sample then costs one publish
     # event, and the monitor's signals come from a single cached vector.
     sources = [
@@ -202,38 +215,40 @@ def build_scenario_diagram(config: SarosConfig, meshcat: Meshcat | None = None):
             start += port.size()
     logger = LogVectorOutput(mux.get_output_port(), builder, config.scenario.log_period)
     logger.set_name("log")
-    diagram = builder.Build()
-    loggers = (logger, columns)
-    return diagram, saros, sequencer, loggers
+    return ScenarioDiagram(builder.Build(), saros, sequencer, logger, columns)
 
 
-def run_scenario(
-    scenario: "str | Path | SarosConfig",
+def _advance_batch(progress):
+    """The default drive: AdvanceTo in one-second chunks, reporting progress."""
+
+    def drive(simulator: Simulator, scenario: ScenarioDiagram, duration: float) -> None:
+        t = 0.0
+        while t < duration:
+            t = min(duration, t + _PROGRESS_STEP)
+            simulator.AdvanceTo(t)
+            if progress is not None:
+                progress(t, duration)
+
+    return drive
+
+
+def execute_scenario(
+    config: SarosConfig,
     *,
+    drive,
+    add=add_saros,
     realtime_rate: float = 0.0,
     meshcat: Meshcat | None = None,
-    progress: Callable[[float, float], None] | None = None,
-) -> ScenarioResult:
-    """Runs a scenario to its end and judges it by its criteria.
-
-    Args:
-        scenario: a shipped name (see :func:`list_scenarios`), a YAML path or
-            a :class:`SarosConfig`.
-        realtime_rate: 0 runs as fast as possible; 1.0 paces to wall time.
-        meshcat: draw the run live in this Meshcat.
-        progress: called as ``progress(sim_time, duration)`` about once per
-            simulated second.
-
-    Raises:
-        ConfigError: before any simulated time passes, for a bad scenario.
-    """
-    config = resolve_scenario(scenario)
-    _check_criteria_signals(config)
-    if not (realtime_rate >= 0.0 and np.isfinite(realtime_rate)):
-        raise ConfigError(f"realtime_rate must be a finite number >= 0, got {realtime_rate!r}")
-    diagram, saros, sequencer, loggers = build_scenario_diagram(config, meshcat)
+) -> tuple[ScenarioResult, ScenarioDiagram]:
+    """Builds the scenario's diagram, lets ``drive(simulator, scenario,
+    duration)`` advance it, and judges the log. A drive that raises
+    RuntimeError, ValueError or SystemExit (Drake reports some failures so)
+    stops the run early: the result then holds what was simulated, with the
+    reason in ``error``. ``config`` must be resolved and valid."""
+    scenario = build_scenario_diagram(config, meshcat, add=add)
+    saros = scenario.saros
     config = saros.config
-    simulator = Simulator(diagram)
+    simulator = Simulator(scenario.diagram)
     plant_config = config.plant
     ApplySimulatorConfig(
         SimulatorConfig(
@@ -254,24 +269,18 @@ def run_scenario(
     if meshcat is not None:
         meshcat.StartRecording()
     error = ""
-    t = 0.0
     try:
-        while t < duration:
-            t = min(duration, t + _PROGRESS_STEP)
-            simulator.AdvanceTo(t)
-            if progress is not None:
-                progress(t, duration)
+        error = drive(simulator, scenario, duration) or ""
     except (RuntimeError, ValueError, SystemExit) as failure:
-        # Drake reports some failures as SystemExit; keep what was simulated.
-        error = f"simulation stopped at t = {context.get_time():.6g} s: " + " ".join(
-            str(failure).split()
-        )
+        error = " ".join(str(failure).split())
+    if error:
+        error = f"simulation stopped at t = {context.get_time():.6g} s: {error}"
     if meshcat is not None:
         meshcat.StopRecording()
     wall_time = time.perf_counter() - start
     finished_at = datetime.datetime.now().astimezone()
 
-    log = _collect_log(loggers, context)
+    log = _collect_log((scenario.logger, scenario.columns), context)
     _add_limit_ratios(log, config)
     _add_reach(log, saros)
     criteria = [
@@ -279,17 +288,49 @@ def run_scenario(
     ]
     if error:
         criteria = [replace(c, passed=False) for c in criteria]
-    return ScenarioResult(
+    result = ScenarioResult(
         config=config,
         log=log,
         criteria=criteria,
-        passed=not error and all(result.passed for result in criteria),
-        switch_times=sequencer.switch_times,
+        passed=not error and all(c.passed for c in criteria),
+        switch_times=scenario.sequencer.switch_times,
         wall_time=wall_time,
         started_at=started_at,
         finished_at=finished_at,
         error=error,
     )
+    return result, scenario
+
+
+def run_scenario(
+    scenario: "str | Path | SarosConfig",
+    *,
+    realtime_rate: float = 0.0,
+    meshcat: Meshcat | None = None,
+    progress: Callable[[float, float], None] | None = None,
+) -> ScenarioResult:
+    """Runs a scenario to its end and judges it by its criteria.
+
+    Args:
+        scenario: a shipped name (see :func:`list_scenarios`), a YAML path or
+            a :class:`SarosConfig`.
+        realtime_rate: 0 runs as fast as possible; 1.0 paces to wall time
+            (Drake's approximate pacing; ``saros hil`` paces itself).
+        meshcat: draw the run live in this Meshcat (and record it there).
+        progress: called as ``progress(sim_time, duration)`` about once per
+            simulated second.
+
+    Raises:
+        ConfigError: before any simulated time passes, for a bad scenario.
+    """
+    config = resolve_scenario(scenario)
+    check_criteria_signals(config)
+    if not (realtime_rate >= 0.0 and np.isfinite(realtime_rate)):
+        raise ConfigError(f"realtime_rate must be a finite number >= 0, got {realtime_rate!r}")
+    result, _ = execute_scenario(
+        config, drive=_advance_batch(progress), realtime_rate=realtime_rate, meshcat=meshcat
+    )
+    return result
 
 
 def _collect_log(loggers, root_context) -> dict[str, np.ndarray]:

@@ -1,0 +1,174 @@
+"""The HIL diagram: SAROS with the EPOS link, under the same port names."""
+
+from dataclasses import dataclass
+
+from pydrake.geometry import Meshcat
+from pydrake.systems.framework import DiagramBuilder, InputPort, OutputPort
+from pydrake.systems.primitives import Adder, PassThrough
+
+from saros_drake.config import SarosConfig, parse_address
+from saros_drake.diagram import INPUT_NAMES, OUTPUT_NAMES, Saros, add_saros
+from saros_drake.hil.publisher import EposPublisher, LinkFlags
+from saros_drake.hil.receiver import EposReceiver
+from saros_drake.hil.safety import SafetySupervisor
+from saros_drake.hil.sockets import UdpReceiver, UdpSender
+
+
+@dataclass
+class HilLink:
+    """The sockets and flags of one HIL run (the outside world)."""
+
+    sender: UdpSender
+    receiver: UdpReceiver
+    flags: LinkFlags
+
+    @classmethod
+    def open(cls, config: SarosConfig) -> "HilLink":
+        """Sockets from ``config.hil``: send to epos_address, listen on
+        listen_address."""
+        hil = config.hil
+        return cls(
+            sender=UdpSender(parse_address(hil.epos_address, "hil.epos_address")),
+            receiver=UdpReceiver(parse_address(hil.listen_address, "hil.listen_address")),
+            flags=LinkFlags(),
+        )
+
+    def close(self) -> None:
+        self.sender.close()
+        self.receiver.close()
+
+
+@dataclass(frozen=True)
+class HilSaros:
+    """What :func:`add_hil_saros` put into the builder: the SAROS systems
+    (``saros``) and the link's, with ``inputs``/``outputs`` under the same
+    names as :func:`saros_drake.diagram.add_saros` (plus HIL outputs)."""
+
+    saros: Saros
+    receiver: EposReceiver
+    supervisor: SafetySupervisor
+    publisher: EposPublisher
+    inputs: dict[str, InputPort]
+    outputs: dict[str, OutputPort]
+
+    # The scenario runner reads these from a Saros; delegate them.
+    @property
+    def config(self):
+        return self.saros.config
+
+    @property
+    def plant(self):
+        return self.saros.plant
+
+    @property
+    def chaser(self):
+        return self.saros.chaser
+
+    @property
+    def target(self):
+        return self.saros.target
+
+    @property
+    def monitor(self):
+        return self.saros.monitor
+
+    def set_initial_state(self, root_context) -> None:
+        self.saros.set_initial_state(root_context)
+
+
+def add_hil_saros(
+    builder: DiagramBuilder, config: SarosConfig, meshcat: Meshcat | None = None, *, link: HilLink
+) -> HilSaros:
+    """SAROS plus the EPOS publisher, receiver and safety supervisor.
+
+    The requested commands (the returned ``inputs``) go through the safety
+    supervisor, which holds the attitude and rests the arm while the
+    facility's data is stale. With ``hil.target_source == "facility"`` the
+    arm's target is the receiver's; the ``target_position_W`` input is then
+    accepted and not used (a GNC diagram wires it the same way in both).
+    """
+    saros = add_saros(builder, config, meshcat)
+    config = saros.config
+    period = 1.0 / config.hil.rate
+    handle = saros.target.handle
+    plant_context = saros.plant.CreateDefaultContext()
+    p_WH = handle.CalcPoseInWorld(plant_context).translation()
+
+    receiver = builder.AddNamedSystem(
+        "epos_receiver", EposReceiver(config.hil, link.receiver, initial_target_W=p_WH)
+    )
+    supervisor = builder.AddNamedSystem("safety", SafetySupervisor(period))
+    publisher = builder.AddNamedSystem(
+        "epos_publisher", EposPublisher(config.hil, link.sender, link.flags)
+    )
+    target_input = builder.AddNamedSystem("target_position_W_request", PassThrough(3))
+
+    builder.Connect(receiver.GetOutputPort("stale"), supervisor.GetInputPort("stale"))
+    builder.Connect(saros.outputs["attitude_angles"], supervisor.GetInputPort("attitude_angles"))
+    for name in ("attitude_command", "satellite_control_enable", "robot_enable"):
+        builder.Connect(supervisor.GetOutputPort(name), saros.inputs[name])
+    if config.hil.target_source == "facility":
+        builder.Connect(
+            receiver.GetOutputPort("target_position_W"), saros.inputs["target_position_W"]
+        )
+    else:
+        builder.Connect(target_input.get_output_port(), saros.inputs["target_position_W"])
+
+    status = builder.AddNamedSystem("link_status", Adder(2, 1))
+    builder.Connect(receiver.GetOutputPort("status"), status.get_input_port(0))
+    builder.Connect(supervisor.GetOutputPort("status"), status.get_input_port(1))
+    builder.Connect(saros.outputs["chaser_pose"], publisher.GetInputPort("X_WS"))
+    builder.Connect(saros.outputs["satellite_angular_velocity"], publisher.GetInputPort("w_WS_S"))
+    builder.Connect(
+        supervisor.GetOutputPort("satellite_control_enable"),
+        publisher.GetInputPort("satellite_control_enable"),
+    )
+    builder.Connect(
+        supervisor.GetOutputPort("robot_enable"), publisher.GetInputPort("robot_enable")
+    )
+    builder.Connect(status.get_output_port(), publisher.GetInputPort("status"))
+
+    inputs = {
+        "attitude_command": supervisor.GetInputPort("attitude_command"),
+        "attitude_feedforward_torque": saros.inputs["attitude_feedforward_torque"],
+        "target_position_W": target_input.get_input_port(),
+        "satellite_control_enable": supervisor.GetInputPort("satellite_control_enable"),
+        "robot_enable": supervisor.GetInputPort("robot_enable"),
+    }
+    outputs = dict(saros.outputs)
+    outputs.update(
+        {
+            "facility_target_position_W": receiver.GetOutputPort("target_position_W"),
+            "target_age": receiver.GetOutputPort("target_age"),
+            "target_stale": receiver.GetOutputPort("stale"),
+            "safety_hold": supervisor.GetOutputPort("status"),
+            "receiver_rejections": receiver.GetOutputPort("rejections"),
+            "receiver_accepted": receiver.GetOutputPort("accepted"),
+            "commanded_p_FS": publisher.GetOutputPort("commanded_p_FS"),
+            "commanded_quaternion_FS": publisher.GetOutputPort("commanded_quaternion_FS"),
+            "envelope_clamp_counts": publisher.GetOutputPort("clamp_counts"),
+        }
+    )
+    assert tuple(inputs) == INPUT_NAMES and tuple(outputs)[: len(OUTPUT_NAMES)] == OUTPUT_NAMES
+    return HilSaros(
+        saros=saros,
+        receiver=receiver,
+        supervisor=supervisor,
+        publisher=publisher,
+        inputs=inputs,
+        outputs=outputs,
+    )
+
+
+def make_hil_diagram(config: SarosConfig, link: HilLink, meshcat: Meshcat | None = None):
+    """A Diagram exporting the simulation diagram's port names (and the HIL
+    outputs); returns (diagram, HilSaros)."""
+    builder = DiagramBuilder()
+    hil = add_hil_saros(builder, config, meshcat, link=link)
+    for name, port in hil.inputs.items():
+        builder.ExportInput(port, name)
+    for name, port in hil.outputs.items():
+        builder.ExportOutput(port, name)
+    diagram = builder.Build()
+    diagram.set_name("saros_hil")
+    return diagram, hil

@@ -1,0 +1,209 @@
+"""The EPOS publisher: the simulated chaser's pose, checked, to the facility."""
+
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.math import RigidTransform, RotationMatrix
+from pydrake.systems.framework import BasicVector, LeafSystem
+
+from saros_drake.config import HilConfig
+from saros_drake.hil.sockets import UdpSender
+from saros_drake.hil.wire import ChaserState, Status, pack
+from saros_drake.kinematics import attitude_angles_unchecked, rotation_from_attitude_angles
+
+
+@dataclass
+class LinkFlags:
+    """Status bits the real-time loop reports into the next datagram (for
+    example DEADLINE_MISSED); outside-world bookkeeping, not sim state."""
+
+    flags: Status = Status(0)
+
+
+# Discrete state layout (one group).
+_P = slice(0, 3)  # commanded p_FS (m)
+_V = slice(3, 6)  # commanded velocity v_FS (m/s)
+_Q = slice(6, 10)  # commanded quaternion of R_FS (w, x, y, z)
+_COUNTS = slice(10, 14)  # cycles with: position, speed, acceleration clamp, non-finite
+_INITIALIZED = 14
+_STATUS = 15  # status bits of the last cycle
+_STATE_SIZE = 16
+COUNT_NAMES = ("position_clamped", "speed_clamped", "acceleration_clamped", "non_finite")
+
+
+class EposPublisher(LeafSystem):
+    """Sends the chaser state to EPOS, inside the facility's envelope.
+
+    Every cycle (1/``rate`` s of simulated time) a discrete update maps the
+    satellite pose into the facility frame F (p_FS = X_FW p_WS) and limits it:
+    position into the workspace box, speed and acceleration of the commanded
+    position, and angular speed (slerp towards the input). Each limit that
+    acted sets its status bit and is counted; a non-finite input pose keeps
+    the last commanded pose (NON_FINITE_REPLACED): no NaN is ever sent.
+
+    Sending happens only in the forced publish event, which the real-time
+    loop triggers once per cycle (``ForcedPublish``): it packs the command
+    this cycle's update computes (the same function of the same state and
+    inputs, so what is sent is what is stored) and sends it without blocking.
+    The sequence number is the cycle index round(t·rate), so a skipped cycle
+    shows as a gap. Send errors are counted by the injected sender.
+
+    Input ports:
+        X_WS: abstract RigidTransform, the satellite pose in W.
+        w_WS_S: vector(3), satellite angular velocity in S (rad/s).
+        satellite_control_enable, robot_enable: vector(1) each, the triggers.
+        status: vector(1), status bits from the receiver and the safety
+            supervisor (TARGET_STALE, SAFETY_HOLD), OR-ed into the datagram.
+
+    Output ports:
+        commanded_p_FS: vector(3), the commanded position in F (m).
+        commanded_quaternion_FS: vector(4), the commanded attitude of R_FS.
+        clamp_counts: vector(4), cycles with a position, speed or
+            acceleration clamp, and with a non-finite input.
+
+    Discrete state: commanded p_FS (3), v_FS (3), quaternion (4), the four
+    counts, an initialized flag, the last status bits.
+    """
+
+    def __init__(self, config: HilConfig, sender: UdpSender, link_flags: LinkFlags | None = None):
+        super().__init__()
+        self._period = 1.0 / float(config.rate)
+        self._sender = sender
+        self._link_flags = link_flags or LinkFlags()
+        self._R_FW = rotation_from_attitude_angles(config.attitude_FW)
+        self._p_FW = np.asarray(config.p_FW, dtype=float)
+        self._low = np.asarray(config.workspace_min_F, dtype=float)
+        self._high = np.asarray(config.workspace_max_F, dtype=float)
+        self._step = float(config.max_speed) * self._period
+        self._dv = float(config.max_acceleration) * self._period
+        self._turn = float(config.max_angular_speed) * self._period
+
+        self._pose = self.DeclareAbstractInputPort("X_WS", AbstractValue.Make(RigidTransform()))
+        self._rate = self.DeclareVectorInputPort("w_WS_S", 3)
+        self._control = self.DeclareVectorInputPort("satellite_control_enable", 1)
+        self._robot = self.DeclareVectorInputPort("robot_enable", 1)
+        self._status = self.DeclareVectorInputPort("status", 1)
+
+        initial = np.zeros(_STATE_SIZE)
+        initial[_Q] = [1.0, 0.0, 0.0, 0.0]
+        self.DeclareDiscreteState(BasicVector(initial))
+        self.DeclarePeriodicDiscreteUpdateEvent(self._period, 0.0, self._update)
+        self.DeclareForcedPublishEvent(self._send)
+        state = {self.xd_ticket()}
+        self.DeclareVectorOutputPort(
+            "commanded_p_FS", 3, lambda c, o: o.SetFromVector(self._x(c)[_P]), state
+        )
+        self.DeclareVectorOutputPort(
+            "commanded_quaternion_FS", 4, lambda c, o: o.SetFromVector(self._x(c)[_Q]), state
+        )
+        self.DeclareVectorOutputPort(
+            "clamp_counts", 4, lambda c, o: o.SetFromVector(self._x(c)[_COUNTS]), state
+        )
+
+    @property
+    def period(self) -> float:
+        return self._period
+
+    @property
+    def sender(self) -> UdpSender:
+        return self._sender
+
+    @staticmethod
+    def _x(context) -> np.ndarray:
+        return context.get_discrete_state_vector().value()
+
+    def _command(self, context) -> np.ndarray:
+        """The next state: the input pose in F, inside the envelope."""
+        x = self._x(context).copy()
+        X_WS = self._pose.Eval(context)
+        R_WS = X_WS.rotation().matrix()
+        p_WS = X_WS.translation()
+        status = Status(0)
+        if not math.isfinite(R_WS.sum() + p_WS.sum()):
+            x[_COUNTS.start + 3] += 1
+            x[_V] = 0.0
+            x[_STATUS] = float(Status.NON_FINITE_REPLACED)
+            return x
+        p = self._R_FW @ p_WS + self._p_FW
+        q = RotationMatrix(self._R_FW @ R_WS).ToQuaternion().wxyz()
+        if x[_INITIALIZED] < 0.5:
+            x[_P], x[_V], x[_Q], x[_INITIALIZED] = np.clip(p, self._low, self._high), 0.0, q, 1.0
+            if not np.array_equal(x[_P], p):
+                status |= Status.POSITION_CLAMPED
+                x[_COUNTS.start] += 1
+            x[_STATUS] = float(status)
+            return x
+        clipped = np.clip(p, self._low, self._high)
+        if not np.array_equal(clipped, p):
+            status |= Status.POSITION_CLAMPED
+            x[_COUNTS.start] += 1
+        delta = clipped - x[_P]
+        speed_step = float(np.linalg.norm(delta))
+        if speed_step > self._step:
+            delta *= self._step / speed_step
+            status |= Status.SPEED_CLAMPED
+        change = delta / self._period - x[_V]
+        if float(np.linalg.norm(change)) > self._dv:
+            change *= self._dv / float(np.linalg.norm(change))
+            delta = (x[_V] + change) * self._period
+            status |= Status.ACCELERATION_CLAMPED
+        q_last = x[_Q]
+        dot = float(np.dot(q_last, q))
+        if dot < 0.0:  # the same rotation, the nearer hemisphere
+            q, dot = -q, -dot
+        angle = 2.0 * math.acos(min(1.0, dot))
+        if angle > self._turn:
+            fraction = self._turn / angle
+            half = angle / 2.0
+            q = (math.sin((1 - fraction) * half) * q_last + math.sin(fraction * half) * q) / (
+                math.sin(half)
+            )
+            q /= np.linalg.norm(q)
+            status |= Status.SPEED_CLAMPED
+        if status & Status.SPEED_CLAMPED:
+            x[_COUNTS.start + 1] += 1
+        if status & Status.ACCELERATION_CLAMPED:
+            x[_COUNTS.start + 2] += 1
+        x[_P] = x[_P] + delta
+        x[_V] = delta / self._period
+        x[_Q] = q
+        x[_STATUS] = float(status)
+        return x
+
+    def _update(self, context, discrete_state):
+        discrete_state.get_mutable_vector().SetFromVector(self._command(context))
+
+    def _send(self, context):
+        x = self._command(context)
+        quaternion = x[_Q]
+        R_FS = RotationMatrix(_quaternion_matrix(quaternion)).matrix()
+        w = self._rate.Eval(context)
+        status = Status(int(x[_STATUS])) | Status(int(self._status.Eval(context)[0]))
+        status |= self._link_flags.flags
+        message = ChaserState(
+            sequence=round(context.get_time() / self._period) % 2**32,
+            sim_time=context.get_time(),
+            send_time=time.monotonic(),
+            p_FS=x[_P],
+            quaternion_FS=quaternion,
+            attitude_angles=attitude_angles_unchecked(R_FS),
+            w_FS_S=w if np.all(np.isfinite(w)) else np.zeros(3),
+            satellite_control=bool(self._control.Eval(context)[0] > 0.5),
+            robot=bool(self._robot.Eval(context)[0] > 0.5),
+            status=status,
+        )
+        self._sender.send(pack(message))
+
+
+def _quaternion_matrix(wxyz) -> np.ndarray:
+    w, x, y, z = wxyz
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+        ]
+    )

@@ -1,0 +1,242 @@
+"""Real time at rate 1.0: our own pacing against a monotonic clock, and the
+deadline monitor.
+
+Why not Drake's ``target_realtime_rate``: the Simulator paces only between
+its steps, and after a stall it catches up flat out, handling every periodic
+publish event it passed: a 200 ms stall then puts ~50 datagrams on the wire
+within a few milliseconds — a burst of poses to a robot. This loop instead:
+
+1. advances the simulation to the next cycle's time t_k = k / rate
+   (computed from the integer k, never by adding periods, so 4 ms, which is
+   not exact in binary, cannot drift),
+2. sleeps, then spins for the last ``spin`` seconds, until the cycle's wall
+   deadline t0 + t_k less the time the publish event takes to reach its
+   sendto (a running estimate, at most 1 ms),
+3. triggers the publisher's forced publish: one datagram with the pose at
+   t_k, on the wire at the deadline. Its lateness is the sender's clock
+   right after sendto less the deadline.
+
+A cycle found more than one period late is missed: the loop counts the
+missed cycles, jumps k to the current wall time (the simulation catches up
+in one ``AdvanceTo``, which sends nothing) and sends the current pose once.
+So there is never more than one datagram per cycle slot, and what is sent is
+always current.
+"""
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from saros_drake.hil.wire import Status
+
+
+@dataclass
+class CycleRecord:
+    """Per-cycle timing, one entry per datagram sent (arrays grow as lists)."""
+
+    cycle: list[int] = field(default_factory=list)
+    sim_time: list[float] = field(default_factory=list)
+    deadline: list[float] = field(default_factory=list)
+    sent: list[float] = field(default_factory=list)
+    missed_before: list[int] = field(default_factory=list)
+
+    def as_arrays(self) -> dict[str, np.ndarray]:
+        """cycle, sim_time (s), deadline and sent (s since the start, wall),
+        lateness (s), missed_before (cycles skipped just before this one)."""
+        sent = np.asarray(self.sent)
+        deadline = np.asarray(self.deadline)
+        return {
+            "cycle": np.asarray(self.cycle, dtype=np.int64),
+            "sim_time": np.asarray(self.sim_time),
+            "deadline": deadline,
+            "sent": sent,
+            "lateness": sent - deadline,
+            "missed_before": np.asarray(self.missed_before, dtype=np.int64),
+        }
+
+
+@dataclass(frozen=True)
+class TimingSummary:
+    """A real-time run's timing, for the printout and the protocol."""
+
+    period: float
+    cycles_sent: int
+    cycles_missed: int
+    sim_time: float
+    wall_time: float
+    lateness_p50: float
+    lateness_p99: float
+    lateness_max: float
+    late_cycles: int
+    aborted: bool
+    abort_reason: str
+
+    @property
+    def realtime_factor(self) -> float:
+        return self.sim_time / self.wall_time if self.wall_time > 0 else math.nan
+
+    @property
+    def missed_fraction(self) -> float:
+        total = self.cycles_sent + self.cycles_missed
+        return self.cycles_missed / total if total else 0.0
+
+    def lines(self) -> list[str]:
+        return [
+            f"real-time factor {self.realtime_factor:.4f} ({self.sim_time:.3f} s simulated in "
+            f"{self.wall_time:.3f} s)",
+            f"cycles sent {self.cycles_sent} at {1.0 / self.period:g} Hz, missed (skipped) "
+            f"{self.cycles_missed} ({self.missed_fraction:.3%})",
+            f"lateness p50 {self.lateness_p50 * 1e3:.3f} ms, p99 {self.lateness_p99 * 1e3:.3f} ms, "
+            f"max {self.lateness_max * 1e3:.3f} ms; later than the limit: {self.late_cycles}",
+        ] + ([f"ABORTED: {self.abort_reason}"] if self.aborted else [])
+
+
+class DeadlineMonitor:
+    """Records every cycle's lateness and applies the miss policy.
+
+    A cycle counts as a miss when it is later than ``lateness_limit`` or
+    when cycles were skipped before it. With ``policy="abort"`` the run stops
+    after ``abort_after`` consecutive misses (KUKA RSI drops the connection
+    after a run of late replies); with ``"warn"`` it only counts them.
+    """
+
+    def __init__(self, period: float, lateness_limit: float, policy: str, abort_after: int):
+        self.period = period
+        self.lateness_limit = lateness_limit
+        self.policy = policy
+        self.abort_after = abort_after
+        self.record = CycleRecord()
+        self.consecutive_misses = 0
+        self.late_cycles = 0
+        self.missed_cycles = 0
+        self.abort_reason = ""
+
+    def observe(self, cycle: int, sim_time: float, deadline: float, sent: float, missed: int):
+        self.record.cycle.append(cycle)
+        self.record.sim_time.append(sim_time)
+        self.record.deadline.append(deadline)
+        self.record.sent.append(sent)
+        self.record.missed_before.append(missed)
+        self.missed_cycles += missed
+        late = sent - deadline > self.lateness_limit
+        self.late_cycles += late
+        if late or missed:
+            self.consecutive_misses += max(1, missed)
+        else:
+            self.consecutive_misses = 0
+        if self.policy == "abort" and self.consecutive_misses >= self.abort_after:
+            self.abort_reason = (
+                f"{self.consecutive_misses} consecutive deadline misses at cycle {cycle} "
+                f"(limit {self.abort_after})"
+            )
+
+    @property
+    def should_abort(self) -> bool:
+        return bool(self.abort_reason)
+
+    def summary(self, sim_time: float, wall_time: float) -> TimingSummary:
+        lateness = self.record.as_arrays()["lateness"]
+        if len(lateness) == 0:
+            lateness = np.array([math.nan])
+        return TimingSummary(
+            period=self.period,
+            cycles_sent=len(self.record.cycle),
+            cycles_missed=self.missed_cycles,
+            sim_time=sim_time,
+            wall_time=wall_time,
+            lateness_p50=float(np.percentile(lateness, 50)),
+            lateness_p99=float(np.percentile(lateness, 99)),
+            lateness_max=float(np.max(lateness)),
+            late_cycles=self.late_cycles,
+            aborted=self.should_abort,
+            abort_reason=self.abort_reason,
+        )
+
+
+def wait_until(deadline: float, *, clock=time.monotonic, spin: float = 0.0005) -> float:
+    """Sleeps, then spins for the last ``spin`` seconds, until ``deadline``;
+    returns the clock then. The OS wakes a sleeper up to ~0.1 ms late, so
+    the spin is what makes p99 lateness well under a millisecond."""
+    now = clock()
+    remaining = deadline - now - spin
+    if remaining > 0:
+        time.sleep(remaining)
+    now = clock()
+    while now < deadline:
+        now = clock()
+    return now
+
+
+# Bounds and smoothing of the estimate of a publish's time to its sendto.
+_MAX_LEAD = 0.001
+_LEAD_SMOOTHING = 0.2
+
+
+def run_paced(
+    advance: Callable[[float], None],
+    publish: Callable[[], None],
+    duration: float,
+    monitor: DeadlineMonitor,
+    *,
+    sent_at: Callable[[], float] | None = None,
+    link_flags=None,
+    clock=time.monotonic,
+    stall: Callable[[int], None] | None = None,
+) -> TimingSummary:
+    """Runs cycles k = 0, 1, ... until t_k = k·period passes ``duration``.
+
+    Args:
+        advance: advances the simulation to a time (``simulator.AdvanceTo``).
+        publish: sends the current state (the publisher's ForcedPublish).
+        monitor: records the timing and decides when to abort.
+        sent_at: the sender's clock right after its last sendto (default:
+            the clock when ``publish`` returns).
+        link_flags: a LinkFlags whose DEADLINE_MISSED bit is set in the
+            datagram that follows a miss.
+        stall: called at every cycle before waiting (tests inject stalls).
+    """
+    period = monitor.period
+    last_cycle = math.floor(duration / period + 1e-9)
+    start = clock()
+    cycle = 0
+    missed = 0
+    lead = 0.0
+    while cycle <= last_cycle:
+        sim_time = cycle * period
+        advance(sim_time)
+        if stall is not None:
+            stall(cycle)
+        deadline = start + sim_time
+        now = wait_until(deadline - lead, clock=clock)
+        if now - deadline > period:
+            # Skip the slots that passed; send the pose of the current one.
+            skip = min(math.floor((now - start) / period) - cycle, last_cycle - cycle)
+            if skip > 0:
+                missed += skip
+                cycle += skip
+                sim_time = cycle * period
+                advance(sim_time)
+                deadline = start + sim_time
+                now = wait_until(deadline - lead, clock=clock)
+        if link_flags is not None:
+            link_flags.flags = Status.DEADLINE_MISSED if missed else Status(0)
+        publish()
+        sent = sent_at() if sent_at is not None else clock()
+        if not math.isfinite(sent):
+            sent = clock()
+        took = sent - now
+        lead = min(_MAX_LEAD, max(0.0, (1 - _LEAD_SMOOTHING) * lead + _LEAD_SMOOTHING * took))
+        monitor.observe(cycle, sim_time, deadline - start, sent - start, missed)
+        missed = 0
+        if monitor.should_abort:
+            # Tell the facility before going quiet: one last datagram, flagged.
+            if link_flags is not None:
+                link_flags.flags |= Status.ABORTING
+            publish()
+            break
+        cycle += 1
+    wall_time = clock() - start
+    return monitor.summary(sim_time=min(cycle, last_cycle) * period, wall_time=wall_time)

@@ -1,0 +1,200 @@
+"""A scenario in real time against the EPOS facility (or its emulator)."""
+
+import copy
+import csv
+import functools
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from saros_drake.config import ConfigError, SarosConfig
+from saros_drake.hil.diagram import HilLink, add_hil_saros
+from saros_drake.hil.realtime import DeadlineMonitor, TimingSummary, run_paced
+from saros_drake.hil.receiver import REJECTION_KINDS, ReceiverState
+from saros_drake.hil.sockets import SendCounters
+from saros_drake.scenarios import (
+    ScenarioDiagram,
+    ScenarioResult,
+    check_criteria_signals,
+    execute_scenario,
+    resolve_scenario,
+)
+
+
+@dataclass
+class HilResult:
+    """A HIL run: the scenario result, its timing, and the link's counts."""
+
+    result: ScenarioResult
+    timing: TimingSummary
+    cycles: dict[str, np.ndarray]
+    sent: SendCounters
+    receiver: ReceiverState
+    envelope_clamps: np.ndarray
+
+    def summary_lines(self) -> list[str]:
+        rejected = {k: v for k, v in self.receiver.rejected.items() if v}
+        clamps = dict(
+            zip(
+                ("position", "speed", "acceleration", "non_finite"),
+                self.envelope_clamps.astype(int).tolist(),
+                strict=True,
+            )
+        )
+        return [
+            *self.timing.lines(),
+            f"datagrams sent {self.sent.sent}, send errors {self.sent.error_count}"
+            + (f" {self.sent.errors}" if self.sent.errors else ""),
+            f"target states accepted {self.receiver.accepted}, lost {self.receiver.lost}, rejected "
+            f"{sum(self.receiver.rejected.values())} {rejected if rejected else ''}".rstrip(),
+            f"envelope clamps (cycles): {clamps}",
+        ]
+
+
+def run_hil(
+    scenario: "str | Path | SarosConfig",
+    *,
+    epos: str | None = None,
+    listen: str | None = None,
+    duration: float | None = None,
+    link: HilLink | None = None,
+    stall: Callable[[int], None] | None = None,
+) -> HilResult:
+    """Runs ``scenario`` at real-time rate 1.0 with the EPOS link.
+
+    Args:
+        scenario: a shipped name, a YAML path or a config.
+        epos, listen: override ``hil.epos_address`` / ``hil.listen_address``.
+        duration: override the scenario's duration (s).
+        link: sockets to use (tests inject their own); opened from the config
+            and closed at the end otherwise.
+        stall: called every cycle (tests inject stalls of the loop).
+
+    Raises:
+        ConfigError: for bad input, before any time passes.
+    """
+    config = copy.deepcopy(resolve_scenario(scenario))
+    if epos is not None:
+        config.hil.epos_address = epos
+    if listen is not None:
+        config.hil.listen_address = listen
+    if duration is not None:
+        if not duration > 0.0:
+            raise ConfigError(f"duration must be > 0 s, got {duration!r}")
+        config.scenario.duration = float(duration)
+        config.scenario.events = [e for e in config.scenario.events if e.time <= duration]
+        config.scenario.criteria = [
+            c
+            for c in config.scenario.criteria
+            if c.start <= duration and (c.end is None or c.end <= duration)
+        ]
+    config = resolve_scenario(config)  # validates the overrides
+    check_criteria_signals(config)
+    own_link = link is None
+    if own_link:
+        try:
+            link = HilLink.open(config)
+        except OSError as error:
+            raise ConfigError(
+                f"hil.listen_address = {config.hil.listen_address!r}: cannot bind: {error}"
+            ) from None
+    hil = config.hil
+    monitor = DeadlineMonitor(
+        1.0 / hil.rate, hil.lateness_limit, hil.miss_policy, hil.abort_after_misses
+    )
+    captured = {}
+
+    def drive(simulator, scenario_diagram: ScenarioDiagram, run_duration: float) -> str:
+        hil_saros = scenario_diagram.saros
+        root = simulator.get_context()
+        publisher_context = hil_saros.publisher.GetMyContextFromRoot(root)
+        summary = run_paced(
+            simulator.AdvanceTo,
+            functools.partial(hil_saros.publisher.ForcedPublish, publisher_context),
+            run_duration,
+            monitor,
+            sent_at=lambda: link.sender.last_sent_at,
+            link_flags=link.flags,
+            stall=stall,
+        )
+        captured["timing"] = summary
+        captured["receiver"] = hil_saros.receiver.receiver_state(
+            hil_saros.receiver.GetMyContextFromRoot(root)
+        )
+        captured["clamps"] = (
+            hil_saros.publisher.GetOutputPort("clamp_counts").Eval(publisher_context).copy()
+        )
+        return f"aborted: {summary.abort_reason}" if summary.aborted else ""
+
+    try:
+        result, _ = execute_scenario(
+            config, drive=drive, add=functools.partial(add_hil_saros, link=link)
+        )
+    finally:
+        if own_link:
+            link.close()
+    return HilResult(
+        result=result,
+        timing=captured["timing"],
+        cycles=monitor.record.as_arrays(),
+        sent=link.sender.counters,
+        receiver=captured["receiver"],
+        envelope_clamps=captured["clamps"],
+    )
+
+
+def write_timing_csv(hil: HilResult, path: Path) -> Path:
+    """The per-cycle timing: cycle, sim time, deadline, sent, lateness (s,
+    wall clock from the run's start), cycles skipped before it."""
+    cycles = hil.cycles
+    with Path(path).open("w", newline="") as stream:
+        writer = csv.writer(stream)
+        writer.writerow(
+            ["cycle", "sim_time_s", "deadline_s", "sent_s", "lateness_s", "missed_before"]
+        )
+        for row in zip(
+            cycles["cycle"],
+            cycles["sim_time"],
+            cycles["deadline"],
+            cycles["sent"],
+            cycles["lateness"],
+            cycles["missed_before"],
+            strict=True,
+        ):
+            writer.writerow(
+                [
+                    int(row[0]),
+                    repr(float(row[1])),
+                    repr(float(row[2])),
+                    repr(float(row[3])),
+                    repr(float(row[4])),
+                    int(row[5]),
+                ]
+            )
+    return Path(path)
+
+
+def timing_markdown(hil: HilResult) -> str:
+    """The protocol's section on real-time behaviour and the link."""
+    timing = hil.timing
+    lines = [
+        "| quantity | value |",
+        "|---|---|",
+        f"| real-time factor | {timing.realtime_factor:.4f} |",
+        f"| cycles sent ({1 / timing.period:g} Hz) | {timing.cycles_sent} |",
+        f"| cycles missed (skipped, not sent) | {timing.cycles_missed} "
+        f"({timing.missed_fraction:.3%}) |",
+        f"| lateness p50 / p99 / max | {timing.lateness_p50 * 1e3:.3f} / "
+        f"{timing.lateness_p99 * 1e3:.3f} / {timing.lateness_max * 1e3:.3f} ms |",
+        f"| cycles later than the limit | {timing.late_cycles} |",
+        f"| datagrams sent / send errors | {hil.sent.sent} / {hil.sent.error_count} |",
+        f"| target states accepted / lost | {hil.receiver.accepted} / {hil.receiver.lost} |",
+    ]
+    for kind in REJECTION_KINDS:
+        if hil.receiver.rejected[kind]:
+            lines.append(f"| rejected: {kind} | {hil.receiver.rejected[kind]} |")
+    if timing.aborted:
+        lines.append(f"| ABORTED | {timing.abort_reason} |")
+    return "\n".join(lines) + "\n\nPer-cycle timing: timing.csv."
