@@ -96,3 +96,104 @@ def bench_scenarios(names: list[str] | None = None, *, profile: bool = True) -> 
             row["shares"] = shares
         rows.append(row)
     return rows
+
+
+def _free_port() -> int:
+    import socket
+
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
+        probe.bind(("127.0.0.1", 0))
+        return probe.getsockname()[1]
+
+
+@contextlib.contextmanager
+def _busy_core(enabled: bool):
+    """A second process spinning on one core while the benchmark runs."""
+    import subprocess
+    import sys
+
+    if not enabled:
+        yield
+        return
+    spinner = subprocess.Popen([sys.executable, "-c", "while True: pass"])
+    try:
+        yield
+    finally:
+        spinner.kill()
+        spinner.wait()
+
+
+def _bare_loop(duration: float, rate: float):
+    """The same pacing with nothing to simulate: a 152-byte datagram to a
+    socket nobody reads, for comparison with the full HIL loop."""
+    from saros_drake.hil.realtime import DeadlineMonitor, run_paced
+    from saros_drake.hil.sockets import UdpSender
+
+    sender = UdpSender(("127.0.0.1", _free_port()))
+    payload = bytes(152)
+    monitor = DeadlineMonitor(1.0 / rate, 1.0 / rate, "warn", 1)
+    try:
+        return run_paced(
+            lambda t: None,
+            lambda: sender.send(payload),
+            duration,
+            monitor,
+            sent_at=lambda: sender.last_sent_at,
+        )
+    finally:
+        sender.close()
+
+
+def bench_hil(duration: float = 60.0) -> list[dict]:
+    """``saros bench hil``: Test 6 for ``duration`` s at real-time rate 1.0
+    against ``saros epos-mock`` in its own process, idle and with one core
+    busy, and a bare 250 Hz loop measured the same way."""
+    import subprocess
+    import sys
+
+    from saros_drake.hil.run import run_hil
+
+    rows = []
+    print(f"{'run':<34} {'RTF':>7} {'p50 ms':>7} {'p99 ms':>7} {'max ms':>7} {'missed':>8}")
+    for busy in (False, True):
+        label = "one core busy" if busy else "idle"
+        with _busy_core(busy):
+            bare = _bare_loop(duration, 250.0)
+            epos, listen = _free_port(), _free_port()
+            mock = subprocess.Popen(
+                [
+                    sys.executable,
+                    "-m",
+                    "saros_drake.hil.epos_mock",
+                    "--listen",
+                    f"127.0.0.1:{epos}",
+                    "--reply",
+                    f"127.0.0.1:{listen}",
+                    "--quiet",
+                    "--log",
+                    "/dev/null",
+                ],
+                stdout=subprocess.DEVNULL,
+            )
+            try:
+                time.sleep(0.5)  # let the emulator bind
+                hil = run_hil(
+                    "test6",
+                    epos=f"127.0.0.1:{epos}",
+                    listen=f"127.0.0.1:{listen}",
+                    duration=duration,
+                )
+            finally:
+                mock.terminate()
+                mock.wait(timeout=10)
+        for name, timing in (
+            (f"bare 250 Hz loop, {label}", bare),
+            (f"saros hil test6 vs epos-mock, {label}", hil.timing),
+        ):
+            print(
+                f"{name:<34} {timing.realtime_factor:7.4f} {timing.lateness_p50 * 1e3:7.3f} "
+                f"{timing.lateness_p99 * 1e3:7.3f} {timing.lateness_max * 1e3:7.3f} "
+                f"{timing.missed_fraction:8.3%}"
+            )
+            rows.append({"run": name, "timing": timing})
+    return rows

@@ -188,6 +188,11 @@ def _bench(args) -> int:
     from saros_drake.bench import bench_scenarios
     from saros_drake.config import ConfigError
 
+    if args.scenarios == ["hil"]:
+        from saros_drake.bench import bench_hil
+
+        bench_hil(args.duration)
+        return EXIT_OK
     try:
         bench_scenarios(args.scenarios or None, profile=not args.no_profile)
     except ConfigError as error:
@@ -294,7 +299,18 @@ def build_parser() -> argparse.ArgumentParser:
     bench = commands.add_parser(
         "bench", help="simulated seconds per wall second of each scenario, and where time goes"
     )
-    bench.add_argument("scenarios", nargs="*", help="scenario names (default: all shipped)")
+    bench.add_argument(
+        "scenarios",
+        nargs="*",
+        help="scenario names (default: all shipped), or 'hil' for the real-time benchmark",
+    )
+    bench.add_argument(
+        "--duration",
+        type=float,
+        default=60.0,
+        metavar="S",
+        help="length of each 'bench hil' run (default 60 s)",
+    )
     bench.add_argument(
         "--no-profile", action="store_true", help="skip the per-system time breakdown"
     )

@@ -48,8 +48,9 @@ class EposPublisher(LeafSystem):
     loop triggers once per cycle (``ForcedPublish``): it packs the command
     this cycle's update computes (the same function of the same state and
     inputs, so what is sent is what is stored) and sends it without blocking.
-    The sequence number is the cycle index round(t·rate), so a skipped cycle
-    shows as a gap. Send errors are counted by the injected sender.
+    The sender numbers the datagrams (+1 each: a gap at the receiver is a
+    lost datagram; a skipped cycle shows as a jump of sim_time and the
+    DEADLINE_MISSED bit) and counts send errors.
 
     Input ports:
         X_WS: abstract RigidTransform, the satellite pose in W.
@@ -77,8 +78,10 @@ class EposPublisher(LeafSystem):
         self._p_FW = np.asarray(config.p_FW, dtype=float)
         self._low = np.asarray(config.workspace_min_F, dtype=float)
         self._high = np.asarray(config.workspace_max_F, dtype=float)
-        self._step = float(config.max_speed) * self._period
-        self._dv = float(config.max_acceleration) * self._period
+        self._max_speed = float(config.max_speed)
+        self._max_acceleration = float(config.max_acceleration)
+        self._step = self._max_speed * self._period
+        self._dv = self._max_acceleration * self._period
         self._turn = float(config.max_angular_speed) * self._period
 
         self._pose = self.DeclareAbstractInputPort("X_WS", AbstractValue.Make(RigidTransform()))
@@ -140,16 +143,24 @@ class EposPublisher(LeafSystem):
         if not np.array_equal(clipped, p):
             status |= Status.POSITION_CLAMPED
             x[_COUNTS.start] += 1
+        # The velocity that reaches the input this cycle, capped by the speed
+        # limit and by the speed from which the acceleration limit can still
+        # stop at it (no overshoot); then the change of velocity is limited.
         delta = clipped - x[_P]
-        speed_step = float(np.linalg.norm(delta))
-        if speed_step > self._step:
-            delta *= self._step / speed_step
-            status |= Status.SPEED_CLAMPED
-        change = delta / self._period - x[_V]
-        if float(np.linalg.norm(change)) > self._dv:
-            change *= self._dv / float(np.linalg.norm(change))
-            delta = (x[_V] + change) * self._period
+        distance = float(np.linalg.norm(delta))
+        wanted = delta / self._period
+        if distance > 0.0:
+            cap = min(self._max_speed, math.sqrt(2.0 * self._max_acceleration * distance))
+            if distance / self._period > cap:
+                wanted = delta * (cap / distance)
+                if distance > self._step:
+                    status |= Status.SPEED_CLAMPED
+        change = wanted - x[_V]
+        size = float(np.linalg.norm(change))
+        if size > self._dv:
+            change *= self._dv / size
             status |= Status.ACCELERATION_CLAMPED
+        delta = (x[_V] + change) * self._period
         q_last = x[_Q]
         dot = float(np.dot(q_last, q))
         if dot < 0.0:  # the same rotation, the nearer hemisphere
@@ -184,7 +195,7 @@ class EposPublisher(LeafSystem):
         status = Status(int(x[_STATUS])) | Status(int(self._status.Eval(context)[0]))
         status |= self._link_flags.flags
         message = ChaserState(
-            sequence=round(context.get_time() / self._period) % 2**32,
+            sequence=self._sender.next_sequence,
             sim_time=context.get_time(),
             send_time=time.monotonic(),
             p_FS=x[_P],

@@ -16,13 +16,17 @@ within a few milliseconds — a burst of poses to a robot. This loop instead:
    t_k, on the wire at the deadline. Its lateness is the sender's clock
    right after sendto less the deadline.
 
-A cycle found more than one period late is missed: the loop counts the
-missed cycles, jumps k to the current wall time (the simulation catches up
-in one ``AdvanceTo``, which sends nothing) and sends the current pose once.
-So there is never more than one datagram per cycle slot, and what is sent is
-always current.
+A cycle found more than one period late is missed: the loop counts it and
+the slots that passed, jumps k to the next slot still ahead of the wall
+clock (the simulation catches up in one ``AdvanceTo``, which sends nothing)
+and sends there, at that slot's deadline. So there is at most one datagram
+per slot, and what is sent is always current. A guard skips any slot whose
+datagram would be the seventh within 20 ms (a loop the OS descheduled can
+bunch sends up even at one per slot).
 """
 
+import collections
+import gc
 import math
 import time
 from collections.abc import Callable
@@ -156,14 +160,16 @@ class DeadlineMonitor:
         )
 
 
-def wait_until(deadline: float, *, clock=time.monotonic, spin: float = 0.0005) -> float:
+def wait_until(
+    deadline: float, *, clock=time.monotonic, sleep=time.sleep, spin: float = 0.0005
+) -> float:
     """Sleeps, then spins for the last ``spin`` seconds, until ``deadline``;
     returns the clock then. The OS wakes a sleeper up to ~0.1 ms late, so
     the spin is what makes p99 lateness well under a millisecond."""
     now = clock()
     remaining = deadline - now - spin
     if remaining > 0:
-        time.sleep(remaining)
+        sleep(remaining)
     now = clock()
     while now < deadline:
         now = clock()
@@ -184,6 +190,7 @@ def run_paced(
     sent_at: Callable[[], float] | None = None,
     link_flags=None,
     clock=time.monotonic,
+    sleep=time.sleep,
     stall: Callable[[int], None] | None = None,
 ) -> TimingSummary:
     """Runs cycles k = 0, 1, ... until t_k = k·period passes ``duration``.
@@ -197,36 +204,75 @@ def run_paced(
         link_flags: a LinkFlags whose DEADLINE_MISSED bit is set in the
             datagram that follows a miss.
         stall: called at every cycle before waiting (tests inject stalls).
+        clock, sleep: the monotonic clock and the sleep (tests inject fakes).
     """
+    # The cyclic garbage collector pauses for milliseconds at unpredictable
+    # times; the loop's own objects are freed by reference counting, so it
+    # is switched off for the run (and the heap frozen so that a collection
+    # after the run does not walk it all).
+    gc.collect()
+    gc.freeze()
+    was_enabled = gc.isenabled()
+    gc.disable()
+    try:
+        return _run_cycles(
+            advance, publish, duration, monitor, sent_at, link_flags, clock, sleep, stall
+        )
+    finally:
+        if was_enabled:
+            gc.enable()
+        gc.unfreeze()
+
+
+#: The burst guard: never more than this many datagrams ...
+BURST_LIMIT = 6
+#: ... within this many seconds (EPOS's 250 Hz is 5 per 20 ms).
+BURST_WINDOW = 0.020
+
+
+def _run_cycles(advance, publish, duration, monitor, sent_at, link_flags, clock, sleep, stall):
     period = monitor.period
+    recent = collections.deque(maxlen=BURST_LIMIT)  # the last sends' times
     last_cycle = math.floor(duration / period + 1e-9)
+    advance(0.0)  # the clock starts with the first cycle ready to send
     start = clock()
     cycle = 0
     missed = 0
     lead = 0.0
     while cycle <= last_cycle:
         sim_time = cycle * period
-        advance(sim_time)
+        if cycle > 0:
+            advance(sim_time)
         if stall is not None:
             stall(cycle)
         deadline = start + sim_time
-        now = wait_until(deadline - lead, clock=clock)
-        if now - deadline > period:
-            # Skip the slots that passed; send the pose of the current one.
-            skip = min(math.floor((now - start) / period) - cycle, last_cycle - cycle)
-            if skip > 0:
-                missed += skip
-                cycle += skip
-                sim_time = cycle * period
-                advance(sim_time)
-                deadline = start + sim_time
-                now = wait_until(deadline - lead, clock=clock)
+        now = wait_until(deadline - lead, clock=clock, sleep=sleep)
+        while now - deadline > period and cycle < last_cycle:
+            # More than a period late: this slot and those that passed are
+            # skipped. Catch up to the next slot still ahead of the clock
+            # (again, if catching up took that long) and send there, on time.
+            skip_to = min(math.floor((now - start) / period) + 1, last_cycle)
+            missed += skip_to - cycle
+            cycle = skip_to
+            sim_time = cycle * period
+            advance(sim_time)
+            deadline = start + sim_time
+            now = clock()
+        if missed:
+            now = wait_until(deadline - lead, clock=clock, sleep=sleep)
+        if len(recent) == BURST_LIMIT and now - recent[0] < BURST_WINDOW:
+            # A descheduled loop can bunch sends up even at one per slot:
+            # this slot is skipped rather than make a burst.
+            missed += 1
+            cycle += 1
+            continue
         if link_flags is not None:
             link_flags.flags = Status.DEADLINE_MISSED if missed else Status(0)
         publish()
         sent = sent_at() if sent_at is not None else clock()
         if not math.isfinite(sent):
             sent = clock()
+        recent.append(sent)
         took = sent - now
         lead = min(_MAX_LEAD, max(0.0, (1 - _LEAD_SMOOTHING) * lead + _LEAD_SMOOTHING * took))
         monitor.observe(cycle, sim_time, deadline - start, sent - start, missed)

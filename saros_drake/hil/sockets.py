@@ -38,11 +38,15 @@ class UdpSender:
         self._socket.setblocking(False)
         self._clock = clock
         self.counters = SendCounters()
-        #: Clock reading right after the last successful sendto (s).
+        #: Clock reading right after the last sendto (s).
         self.last_sent_at = float("nan")
+        #: The sequence number of the next datagram: +1 per datagram handed
+        #: to the OS, so a gap at the receiver means a datagram was lost.
+        self.next_sequence = 0
 
     def send(self, datagram: bytes) -> bool:
         """Sends ``datagram``; False (and counted) when the OS refused it."""
+        self.next_sequence = (self.next_sequence + 1) % 2**32
         try:
             self._socket.sendto(datagram, self.address)
         except OSError as error:

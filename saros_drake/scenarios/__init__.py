@@ -357,9 +357,11 @@ def _add_limit_ratios(log: dict[str, np.ndarray], config: SarosConfig) -> None:
     )
     jerk = np.zeros_like(log["desired_joint_accelerations"])
     if len(log["time"]) > 1:
-        jerk[1:] = (
-            np.diff(log["desired_joint_accelerations"], axis=0) / np.diff(log["time"])[:, None]
-        )
+        # θ̈_d changes only at the generator's samples: a log sampled faster
+        # than that sees each change within one log interval, but it took a
+        # generator period.
+        interval = np.maximum(np.diff(log["time"]), limits.period)
+        jerk[1:] = np.diff(log["desired_joint_accelerations"], axis=0) / interval[:, None]
     log["joint_jerk_limit_ratio"] = np.abs(jerk) / np.asarray(limits.max_jerk)
 
 

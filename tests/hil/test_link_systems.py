@@ -1,0 +1,324 @@
+"""The EPOS publisher, receiver, safety supervisor and pacing, each alone,
+with fake sockets and a fake clock: exact, fast, deterministic."""
+
+import math
+
+import numpy as np
+import pytest
+from pydrake.math import RigidTransform, RotationMatrix
+from pydrake.systems.analysis import Simulator
+
+from saros_drake.config import HilConfig
+from saros_drake.hil.publisher import EposPublisher, LinkFlags
+from saros_drake.hil.realtime import DeadlineMonitor, run_paced
+from saros_drake.hil.receiver import REJECTION_KINDS, EposReceiver
+from saros_drake.hil.safety import SafetySupervisor
+from saros_drake.hil.wire import ChaserState, Status, TargetState, pack, unpack
+from saros_drake.kinematics import rotation_from_attitude_angles
+
+PERIOD = 1.0 / 250.0
+
+
+class FakeSender:
+    def __init__(self):
+        self.datagrams = []
+        self.last_sent_at = math.nan
+        self.next_sequence = 0
+
+    def send(self, datagram):
+        self.datagrams.append(datagram)
+        self.next_sequence += 1
+        return True
+
+
+class FakeSocket:
+    def __init__(self):
+        self.waiting = []
+
+    def receive(self, limit=1024):
+        out, self.waiting = self.waiting[:limit], self.waiting[limit:]
+        return out
+
+
+def _publisher(config=None):
+    config = config or HilConfig()
+    sender = FakeSender()
+    publisher = EposPublisher(config, sender, LinkFlags())
+    context = publisher.CreateDefaultContext()
+    publisher.GetInputPort("w_WS_S").FixValue(context, [0.01, -0.02, 0.03])
+    publisher.GetInputPort("satellite_control_enable").FixValue(context, [1.0])
+    publisher.GetInputPort("robot_enable").FixValue(context, [0.0])
+    publisher.GetInputPort("status").FixValue(context, [0.0])
+    return publisher, context, sender
+
+
+def _cycle(publisher, context, X_WS, k):
+    """Cycle k: the pose at t_k, a send, then the update at t_k."""
+    context.SetTime(k * PERIOD)
+    publisher.GetInputPort("X_WS").FixValue(context, X_WS)
+    publisher.ForcedPublish(context)
+    update = publisher.EvalUniquePeriodicDiscreteUpdate(context)
+    context.SetDiscreteState(update.get_vector().value().copy())
+    return unpack(publisher._sender.datagrams[-1])
+
+
+def test_publisher_maps_W_into_the_facility_frame():
+    config = HilConfig(p_FW=[1.0, -2.0, 0.5], attitude_FW=[0.0, 0.0, math.pi / 2])
+    publisher, context, _ = _publisher(config)
+    R_WS = rotation_from_attitude_angles([0.1, -0.05, 0.2])
+    X_WS = RigidTransform(RotationMatrix(R_WS), [0.3, 0.2, -0.1])
+    message = _cycle(publisher, context, X_WS, 0)
+    R_FW = rotation_from_attitude_angles(config.attitude_FW)
+    np.testing.assert_allclose(message.p_FS, R_FW @ [0.3, 0.2, -0.1] + [1.0, -2.0, 0.5], atol=1e-12)
+    expected_q = RotationMatrix(R_FW @ R_WS).ToQuaternion().wxyz()
+    assert abs(abs(np.dot(message.quaternion_FS, expected_q)) - 1.0) < 1e-12
+    np.testing.assert_allclose(message.w_FS_S, [0.01, -0.02, 0.03])
+    assert message.satellite_control and not message.robot
+    assert message.status == Status(0)
+    assert message.sequence == 0 and message.sim_time == 0.0
+
+
+def test_publisher_clamps_position_speed_and_acceleration():
+    config = HilConfig(
+        workspace_min_F=[-1, -1, -1], workspace_max_F=[1, 1, 1], max_speed=0.5, max_acceleration=1.0
+    )
+    publisher, context, _ = _publisher(config)
+    first = _cycle(publisher, context, RigidTransform([3.0, 0.0, 0.0]), 0)
+    assert first.p_FS[0] == 1.0 and first.status & Status.POSITION_CLAMPED
+    # Jump back to the origin: the command walks there within the envelope.
+    positions = [first.p_FS]
+    for k in range(1, 800):
+        message = _cycle(publisher, context, RigidTransform([0.0, 0.0, 0.0]), k)
+        positions.append(message.p_FS)
+        assert message.sequence == k
+    positions = np.array(positions)
+    velocity = np.diff(positions, axis=0) / PERIOD
+    acceleration = np.diff(velocity, axis=0) / PERIOD
+    assert np.max(np.linalg.norm(velocity, axis=1)) <= 0.5 + 1e-9
+    assert np.max(np.linalg.norm(acceleration, axis=1)) <= 1.0 + 1e-6
+    assert np.max(np.linalg.norm(velocity, axis=1)) > 0.49  # it did hit the limit
+    assert abs(positions[-1, 0]) < 1e-9  # and arrived
+    counts = publisher.GetOutputPort("clamp_counts").Eval(context)
+    assert counts[0] == 1 and counts[1] > 0 and counts[2] > 0 and counts[3] == 0
+
+
+def test_publisher_never_sends_a_non_finite_pose():
+    publisher, context, sender = _publisher()
+    good = _cycle(publisher, context, RigidTransform([0.2, 0.1, 0.0]), 0)
+    bad = RigidTransform()
+    bad.set_translation([math.nan, 0.0, 0.0])
+    message = _cycle(publisher, context, bad, 1)
+    np.testing.assert_array_equal(message.p_FS, good.p_FS)
+    assert message.status & Status.NON_FINITE_REPLACED
+    assert publisher.GetOutputPort("clamp_counts").Eval(context)[3] == 1
+    for datagram in sender.datagrams:
+        assert np.all(np.isfinite(np.frombuffer(datagram[16:136], dtype="<f8")))
+
+
+def _receiver(config=None):
+    """The receiver alone in a Simulator: its periodic update drains the fake
+    socket every 4 ms of simulated time."""
+    config = config or HilConfig(epos_address="127.0.0.1:25000", stale_timeout=0.2)
+    socket = FakeSocket()
+    receiver = EposReceiver(config, socket, initial_target_W=[1.0, 2.0, 3.0])
+    simulator = Simulator(receiver)
+    simulator.Initialize()
+    return receiver, simulator, socket
+
+
+def _step(simulator, t):
+    simulator.AdvanceTo(t + PERIOD / 2)  # past the update at t
+
+
+def _target(sequence, p=(1.8, 0.0, 1.5)):
+    return pack(TargetState(sequence, 0.0, 0.0, np.array(p, dtype=float), False))
+
+
+PEER = ("127.0.0.1", 40000)
+
+
+def test_receiver_accepts_newer_and_counts_every_rejection_by_kind():
+    receiver, simulator, socket = _receiver()
+    context = simulator.get_context()
+    corrupt = bytearray(_target(7))
+    corrupt[40] ^= 0x01
+    chaser = pack(
+        ChaserState(
+            3,
+            0.0,
+            0.0,
+            np.zeros(3),
+            np.array([1.0, 0, 0, 0]),
+            np.zeros(3),
+            np.zeros(3),
+            False,
+            False,
+        )
+    )
+    socket.waiting = [
+        (_target(5), PEER),  # accepted
+        (_target(5), PEER),  # duplicate
+        (_target(8), PEER),  # accepted: 6 and 7 lost so far
+        (_target(6), PEER),  # out of order (late, not lost)
+        (_target(6), PEER),  # now a duplicate
+        (bytes(corrupt), PEER),  # crc
+        (_target(9), ("10.0.0.9", 40000)),  # foreign
+        (chaser, PEER),  # wrong message for this end
+        (b"\x00" * 10, PEER),  # size
+        (_target(200, p=(0.5, 0.5, 0.5)), PEER),  # accepted: far ahead
+        (_target(100), PEER),  # replayed: older than the window
+    ]
+    _step(simulator, 0.0)
+    state = receiver.receiver_state(context)
+    assert state.accepted == 3
+    expected = dict.fromkeys(REJECTION_KINDS, 0)
+    expected.update(
+        duplicate=2, out_of_order=1, crc=1, foreign=1, wrong_message=1, size=1, replayed=1
+    )
+    assert state.rejected == expected
+    assert state.accepted + sum(state.rejected.values()) == 11  # every datagram counted
+    assert state.lost == 1 + 191  # 7 (6 came late), and 9..199
+    np.testing.assert_allclose(
+        receiver.GetOutputPort("target_position_W").Eval(context), [0.5, 0.5, 0.5]
+    )
+    rejections = receiver.GetOutputPort("rejections").Eval(context)
+    assert rejections.sum() == 8
+
+
+def test_receiver_goes_stale_and_maps_F_into_W():
+    config = HilConfig(
+        epos_address="127.0.0.1:25000",
+        stale_timeout=0.2,
+        p_FW=[1.0, 0.0, 0.0],
+        attitude_FW=[0.0, 0.0, math.pi / 2],
+    )
+    receiver, simulator, socket = _receiver(config)
+    context = simulator.get_mutable_context()
+    assert receiver.GetOutputPort("stale").Eval(context)[0] == 1.0  # nothing yet
+    _step(simulator, 0.096)
+    socket.waiting = [(_target(1, p=(1.0, 2.0, 0.0)), PEER)]
+    _step(simulator, 0.1)
+    # p_WT = R_FWᵀ (p_FT - p_FW): R_FW turns +90° about z.
+    np.testing.assert_allclose(
+        receiver.GetOutputPort("target_position_W").Eval(context), [2.0, 0.0, 0.0], atol=1e-12
+    )
+    for t, stale in ((0.1, 0.0), (0.3, 0.0), (0.30001, 1.0)):
+        context.SetTime(t)
+        assert receiver.GetOutputPort("stale").Eval(context)[0] == stale, t
+    assert receiver.GetOutputPort("status").Eval(context)[0] == float(Status.TARGET_STALE)
+
+
+def test_safety_supervisor_holds_the_attitude_and_rests_the_arm():
+    supervisor = SafetySupervisor(PERIOD)
+    context = supervisor.CreateDefaultContext()
+    supervisor.GetInputPort("attitude_command").FixValue(context, [0.1, 0.2, 0.3])
+    supervisor.GetInputPort("satellite_control_enable").FixValue(context, [0.0])
+    supervisor.GetInputPort("robot_enable").FixValue(context, [1.0])
+    supervisor.GetInputPort("attitude_angles").FixValue(context, [0.01, 0.02, 0.03])
+
+    def update(stale):
+        supervisor.GetInputPort("stale").FixValue(context, [stale])
+        x = supervisor.EvalUniquePeriodicDiscreteUpdate(context).get_vector().value().copy()
+        context.SetDiscreteState(x)
+
+    update(0.0)
+    np.testing.assert_array_equal(
+        supervisor.GetOutputPort("attitude_command").Eval(context), [0.1, 0.2, 0.3]
+    )
+    assert supervisor.GetOutputPort("robot_enable").Eval(context)[0] == 1.0
+    update(1.0)
+    supervisor.GetInputPort("attitude_angles").FixValue(context, [0.5, 0.5, 0.5])
+    update(1.0)  # still holding the attitude of the moment it went stale
+    np.testing.assert_array_equal(
+        supervisor.GetOutputPort("attitude_command").Eval(context), [0.01, 0.02, 0.03]
+    )
+    assert supervisor.GetOutputPort("satellite_control_enable").Eval(context)[0] == 1.0
+    assert supervisor.GetOutputPort("robot_enable").Eval(context)[0] == 0.0
+    assert supervisor.GetOutputPort("status").Eval(context)[0] == float(Status.SAFETY_HOLD)
+    update(0.0)
+    assert supervisor.GetOutputPort("robot_enable").Eval(context)[0] == 1.0
+
+
+class FakeClock:
+    """Time moves only when the code sleeps, spins or computes."""
+
+    def __init__(self, per_read=2e-6):
+        self.now = 0.0
+        self.per_read = per_read
+
+    def __call__(self):
+        self.now += self.per_read
+        return self.now
+
+    def sleep(self, seconds):
+        self.now += seconds + 50e-6  # the OS wakes us a little late
+
+
+def _paced(duration, stall_at=None, stall=0.2, policy="warn", abort_after=25):
+    clock = FakeClock()
+    sent = []
+    advanced = []
+
+    def advance(t):
+        advanced.append(t)
+        clock.now += 0.3e-3  # computing 4 ms of simulation takes 0.3 ms
+
+    def publish():
+        sent.append(clock())
+
+    def stall_hook(cycle):
+        if cycle == stall_at:
+            clock.now += stall
+
+    monitor = DeadlineMonitor(PERIOD, PERIOD, policy, abort_after)
+    summary = run_paced(
+        advance, publish, duration, monitor, clock=clock, sleep=clock.sleep, stall=stall_hook
+    )
+    return summary, np.array(sent), monitor
+
+
+def test_pacing_sends_one_datagram_per_cycle_on_time():
+    summary, sent, monitor = _paced(2.0)
+    assert summary.cycles_sent == 501 and summary.cycles_missed == 0
+    assert summary.lateness_max < 1e-4
+    assert abs(summary.realtime_factor - 1.0) < 1e-3
+    np.testing.assert_allclose(np.diff(sent), PERIOD, atol=1e-4)
+    np.testing.assert_array_equal(monitor.record.as_arrays()["cycle"], np.arange(501))
+
+
+def test_a_stall_is_skipped_and_counted_never_burst():
+    summary, sent, monitor = _paced(2.0, stall_at=100, stall=0.2)
+    # 200 ms = 50 cycles late: the slots that passed are skipped, not sent.
+    assert 49 <= summary.cycles_missed <= 51
+    assert summary.cycles_sent + summary.cycles_missed == 501
+    windows = [np.sum((sent >= t) & (sent < t + 0.020)) for t in sent]
+    assert max(windows) <= 6
+    assert np.diff(sent).min() > 0.9 * PERIOD  # never two datagrams in one slot
+    cycles = monitor.record.as_arrays()
+    assert np.all(np.diff(cycles["cycle"]) >= 1)  # each slot at most once
+    assert cycles["missed_before"].max() == summary.cycles_missed
+
+
+def test_abort_policy_stops_after_consecutive_misses():
+    summary, sent, _ = _paced(2.0, stall_at=100, stall=0.2, policy="abort", abort_after=10)
+    assert summary.aborted and "consecutive deadline misses" in summary.abort_reason
+    assert summary.cycles_sent <= 103  # stopped right after the stall (plus the last word)
+
+
+@pytest.mark.parametrize(
+    "bad",
+    [
+        {"rate": 0.0},
+        {"epos_address": "nohost"},
+        {"workspace_min_F": [0, 0, 9]},
+        {"miss_policy": "pray"},
+    ],
+)
+def test_bad_hil_config_names_the_field(bad):
+    from saros_drake.config import ConfigError, SarosConfig, validate_config
+
+    config = SarosConfig()
+    for key, value in bad.items():
+        setattr(config.hil, key, value)
+    with pytest.raises(ConfigError, match=f"hil.{next(iter(bad))}"):
+        validate_config(config)
