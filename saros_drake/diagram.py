@@ -317,10 +317,20 @@ def make_saros_diagram(
     """
     builder = DiagramBuilder()
     saros = add_saros(builder, config, meshcat)
-    for name, port in saros.inputs.items():
-        builder.ExportInput(port, name)
-    for name, port in saros.outputs.items():
-        builder.ExportOutput(port, name)
+    return build_exported(builder, saros.inputs, saros.outputs, "saros"), saros
+
+
+def build_exported(
+    builder: DiagramBuilder,
+    inputs: dict[str, InputPort],
+    outputs: dict[str, OutputPort],
+    name: str,
+) -> Diagram:
+    """Exports ``inputs`` and ``outputs`` under their names and builds."""
+    for port_name, port in inputs.items():
+        builder.ExportInput(port, port_name)
+    for port_name, port in outputs.items():
+        builder.ExportOutput(port, port_name)
     diagram = builder.Build()
-    diagram.set_name("saros")
-    return diagram, saros
+    diagram.set_name(name)
+    return diagram

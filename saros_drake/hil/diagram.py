@@ -7,7 +7,7 @@ from pydrake.systems.framework import DiagramBuilder, InputPort, OutputPort
 from pydrake.systems.primitives import Adder, PassThrough
 
 from saros_drake.config import SarosConfig, parse_address
-from saros_drake.diagram import INPUT_NAMES, OUTPUT_NAMES, Saros, add_saros
+from saros_drake.diagram import INPUT_NAMES, OUTPUT_NAMES, Saros, add_saros, build_exported
 from saros_drake.hil.publisher import EposPublisher, LinkFlags
 from saros_drake.hil.receiver import EposReceiver
 from saros_drake.hil.safety import SafetySupervisor
@@ -165,10 +165,4 @@ def make_hil_diagram(config: SarosConfig, link: HilLink, meshcat: Meshcat | None
     outputs); returns (diagram, HilSaros)."""
     builder = DiagramBuilder()
     hil = add_hil_saros(builder, config, meshcat, link=link)
-    for name, port in hil.inputs.items():
-        builder.ExportInput(port, name)
-    for name, port in hil.outputs.items():
-        builder.ExportOutput(port, name)
-    diagram = builder.Build()
-    diagram.set_name("saros_hil")
-    return diagram, hil
+    return build_exported(builder, hil.inputs, hil.outputs, "saros_hil"), hil

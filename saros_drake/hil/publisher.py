@@ -194,6 +194,9 @@ class EposPublisher(LeafSystem):
         w = self._rate.Eval(context)
         status = Status(int(x[_STATUS])) | Status(int(self._status.Eval(context)[0]))
         status |= self._link_flags.flags
+        if not np.all(np.isfinite(w)):
+            w = np.zeros(3)
+            status |= Status.NON_FINITE_REPLACED
         message = ChaserState(
             sequence=self._sender.next_sequence,
             sim_time=context.get_time(),
@@ -201,7 +204,7 @@ class EposPublisher(LeafSystem):
             p_FS=x[_P],
             quaternion_FS=quaternion,
             attitude_angles=attitude_angles_unchecked(R_FS),
-            w_FS_S=w if np.all(np.isfinite(w)) else np.zeros(3),
+            w_FS_S=w,
             satellite_control=bool(self._control.Eval(context)[0] > 0.5),
             robot=bool(self._robot.Eval(context)[0] > 0.5),
             status=status,

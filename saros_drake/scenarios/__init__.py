@@ -16,7 +16,7 @@ from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.primitives import LogVectorOutput, Multiplexer, VectorLogSink
 
 from saros_drake.config import ConfigError, SarosConfig, load_config, validate_config
-from saros_drake.diagram import Saros, add_saros
+from saros_drake.diagram import OUTPUT_NAMES, Saros, add_saros
 from saros_drake.kinematics import (
     ArmGeometry,
     closest_reachable_point,
@@ -30,27 +30,8 @@ SCENARIO_DIR = Path(__file__).resolve().parent
 # Simulated seconds between progress reports.
 _PROGRESS_STEP = 1.0
 
-#: Logged signals: name -> (diagram output, or sequencer output, its size).
-LOGGED_OUTPUTS = (
-    "attitude_angles",
-    "satellite_angular_velocity",
-    "actuator_torque",
-    "robot_torque_on_satellite",
-    "robot_force_on_satellite",
-    "joint_positions",
-    "joint_velocities",
-    "joint_accelerations",
-    "desired_joint_positions",
-    "desired_joint_velocities",
-    "desired_joint_accelerations",
-    "joint_torques",
-    "end_effector_position_W",
-    "distance_error",
-    "target_reachable",
-    "ensemble_com_W",
-    "ensemble_inertia_S",
-    "plant_state",
-)
+#: Logged diagram outputs: every exported vector output.
+LOGGED_OUTPUTS = tuple(name for name in OUTPUT_NAMES if name != "chaser_pose")
 SEQUENCER_OUTPUTS = {
     "satellite_control_on": "satellite_control_enable",
     "attitude_command": "attitude_command",

@@ -322,3 +322,30 @@ def test_bad_hil_config_names_the_field(bad):
         setattr(config.hil, key, value)
     with pytest.raises(ConfigError, match=f"hil.{next(iter(bad))}"):
         validate_config(config)
+
+
+def test_hil_diagram_exports_the_simulation_port_names():
+    from saros_drake import INPUT_NAMES, OUTPUT_NAMES, SarosConfig, make_saros_diagram
+    from saros_drake.hil.diagram import HilLink, make_hil_diagram
+    from saros_drake.hil.sockets import UdpReceiver, UdpSender
+
+    link = HilLink(UdpSender(("127.0.0.1", 9)), UdpReceiver(("127.0.0.1", 0)), LinkFlags())
+    try:
+        hil, _ = make_hil_diagram(SarosConfig(), link)
+    finally:
+        link.close()
+    sim, _ = make_saros_diagram(SarosConfig())
+
+    def names(diagram, kind):
+        count = getattr(diagram, f"num_{kind}_ports")()
+        return [getattr(diagram, f"get_{kind}_port")(i).get_name() for i in range(count)]
+
+    assert names(hil, "input") == names(sim, "input") == list(INPUT_NAMES)
+    assert names(hil, "output")[: len(OUTPUT_NAMES)] == names(sim, "output")
+    for name in INPUT_NAMES + OUTPUT_NAMES:
+        kind = "Input" if name in INPUT_NAMES else "Output"
+        hil_port = getattr(hil, f"Get{kind}Port")(name)
+        sim_port = getattr(sim, f"Get{kind}Port")(name)
+        assert hil_port.get_data_type() == sim_port.get_data_type()
+        if hil_port.get_data_type().name == "kVectorValued":
+            assert hil_port.size() == sim_port.size(), name
