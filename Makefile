@@ -39,6 +39,11 @@ test: $(STAMP)
 	if [ $$status -eq 5 ]; then echo "pytest collected no tests"; exit 0; fi; \
 	exit $$status
 
+# JupyterLab on this machine only (127.0.0.1); open the URL it prints.
+notebook: $(STAMP)
+	$(VENV_PYTHON) -m pip install --quiet -e ".[test,notebook]"
+	$(VENV)/bin/jupyter lab notebooks/ --ip=127.0.0.1 --no-browser
+
 lint: $(STAMP)
 	$(VENV)/bin/ruff check saros_drake tests
 	$(VENV)/bin/ruff format --check saros_drake tests

@@ -22,6 +22,7 @@ input                                     size  meaning
 output                                    size  meaning
 ========================================  ====  =========================================
 ``chaser_pose``                           -     RigidTransform X_WS (abstract)
+``satellite_position_W``                  3     p_WS, the satellite CoM (m, in W)
 ``attitude_angles``                       3     1-2-3 angles of R_WS (rad)
 ``satellite_angular_velocity``            3     w_WS_S (rad/s, in S)
 ``actuator_torque``                       3     attitude actuator torque (N·m, in S)
@@ -79,6 +80,7 @@ INPUT_NAMES = (
 )
 OUTPUT_NAMES = (
     "chaser_pose",
+    "satellite_position_W",
     "attitude_angles",
     "satellite_angular_velocity",
     "actuator_torque",
@@ -228,6 +230,12 @@ def add_saros(
         "joint_positions", MatrixGain(_selector(q_rows, num_states))
     )
     builder.Connect(plant.get_state_output_port(), joint_positions.get_input_port())
+    position_start = chaser.satellite.floating_positions_start() + 4  # after [qw qx qy qz]
+    satellite_position = builder.AddNamedSystem(
+        "satellite_position_W",
+        MatrixGain(_selector(list(range(position_start, position_start + 3)), num_states)),
+    )
+    builder.Connect(plant.get_state_output_port(), satellite_position.get_input_port())
     joint_rates = builder.AddNamedSystem("joint_rates", MatrixGain(_selector(v_rows, num_states)))
     builder.Connect(plant.get_state_output_port(), joint_rates.get_input_port())
 
@@ -245,6 +253,7 @@ def add_saros(
     }
     outputs = {
         "chaser_pose": monitor.GetOutputPort("chaser_pose"),
+        "satellite_position_W": satellite_position.get_output_port(),
         "attitude_angles": monitor.GetOutputPort("attitude_angles"),
         "satellite_angular_velocity": monitor.GetOutputPort("satellite_angular_velocity"),
         "actuator_torque": attitude_pid.GetOutputPort("torque_S"),

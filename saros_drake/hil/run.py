@@ -20,6 +20,7 @@ from saros_drake.scenarios import (
     check_criteria_signals,
     execute_scenario,
     resolve_scenario,
+    shortened,
 )
 
 
@@ -61,6 +62,7 @@ def run_hil(
     duration: float | None = None,
     link: HilLink | None = None,
     stall: Callable[[int], None] | None = None,
+    meshcat=None,
 ) -> HilResult:
     """Runs ``scenario`` at real-time rate 1.0 with the EPOS link.
 
@@ -71,6 +73,7 @@ def run_hil(
         link: sockets to use (tests inject their own); opened from the config
             and closed at the end otherwise.
         stall: called every cycle (tests inject stalls of the loop).
+        meshcat: draw the run live in this Meshcat (and record it there).
 
     Raises:
         ConfigError: for bad input, before any time passes.
@@ -81,15 +84,7 @@ def run_hil(
     if listen is not None:
         config.hil.listen_address = listen
     if duration is not None:
-        if not duration > 0.0:
-            raise ConfigError(f"duration must be > 0 s, got {duration!r}")
-        config.scenario.duration = float(duration)
-        config.scenario.events = [e for e in config.scenario.events if e.time <= duration]
-        config.scenario.criteria = [
-            c
-            for c in config.scenario.criteria
-            if c.start <= duration and (c.end is None or c.end <= duration)
-        ]
+        config = shortened(config, duration)
     config = resolve_scenario(config)  # validates the overrides
     check_criteria_signals(config)
     own_link = link is None
@@ -130,7 +125,7 @@ def run_hil(
 
     try:
         result, _ = execute_scenario(
-            config, drive=drive, add=functools.partial(add_hil_saros, link=link)
+            config, drive=drive, add=functools.partial(add_hil_saros, link=link), meshcat=meshcat
         )
     finally:
         if own_link:

@@ -45,7 +45,6 @@ DERIVED_SIGNALS = (
     "joint_velocity_limit_ratio",
     "joint_acceleration_limit_ratio",
     "joint_jerk_limit_ratio",
-    "satellite_position_W",
     "reach_error",
 )
 #: Every signal of a run's log, the names criteria may use.
@@ -213,6 +212,38 @@ def _advance_batch(progress):
     return drive
 
 
+def shortened(config: SarosConfig, duration: float) -> SarosConfig:
+    """A copy of ``config`` that ends at ``duration`` (s) at the latest:
+    events and criteria beyond it are dropped (a criterion without an end
+    is then judged at the new end)."""
+    config = copy.deepcopy(config)
+    if not (math.isfinite(duration) and duration > 0.0):
+        raise ConfigError(f"duration must be a finite number > 0 s, got {duration!r}")
+    if config.scenario.duration <= duration:
+        return config
+    config.scenario.duration = float(duration)
+    config.scenario.events = [e for e in config.scenario.events if e.time <= duration]
+    config.scenario.criteria = [
+        c
+        for c in config.scenario.criteria
+        if c.start <= duration and (c.end is None or c.end <= duration)
+    ]
+    return config
+
+
+def simulator_config(config: SarosConfig, realtime_rate: float = 0.0) -> SimulatorConfig:
+    """The Simulator settings a SAROS run uses (``config.plant``): apply them
+    with ``ApplySimulatorConfig`` to a Simulator of your own diagram."""
+    plant = config.plant
+    return SimulatorConfig(
+        integration_scheme=plant.integration_scheme,
+        max_step_size=plant.max_step_size,
+        accuracy=plant.accuracy,
+        use_error_control=True,
+        target_realtime_rate=realtime_rate,
+    )
+
+
 def execute_scenario(
     config: SarosConfig,
     *,
@@ -230,17 +261,7 @@ def execute_scenario(
     saros = scenario.saros
     config = saros.config
     simulator = Simulator(scenario.diagram)
-    plant_config = config.plant
-    ApplySimulatorConfig(
-        SimulatorConfig(
-            integration_scheme=plant_config.integration_scheme,
-            max_step_size=plant_config.max_step_size,
-            accuracy=plant_config.accuracy,
-            use_error_control=True,
-            target_realtime_rate=realtime_rate,
-        ),
-        simulator,
-    )
+    ApplySimulatorConfig(simulator_config(config, realtime_rate), simulator)
     context = simulator.get_mutable_context()
     saros.set_initial_state(context)
     duration = config.scenario.duration
@@ -263,7 +284,7 @@ def execute_scenario(
 
     log = _collect_log((scenario.logger, scenario.columns), context)
     _add_limit_ratios(log, config)
-    _add_reach(log, saros)
+    _add_reach(log)
     criteria = [
         evaluate_criterion(criterion, log, duration) for criterion in config.scenario.criteria
     ]
@@ -289,6 +310,7 @@ def run_scenario(
     realtime_rate: float = 0.0,
     meshcat: Meshcat | None = None,
     progress: Callable[[float, float], None] | None = None,
+    duration: float | None = None,
 ) -> ScenarioResult:
     """Runs a scenario to its end and judges it by its criteria.
 
@@ -300,11 +322,15 @@ def run_scenario(
         meshcat: draw the run live in this Meshcat (and record it there).
         progress: called as ``progress(sim_time, duration)`` about once per
             simulated second.
+        duration: end the run earlier than the scenario does (s), see
+            :func:`shortened`.
 
     Raises:
         ConfigError: before any simulated time passes, for a bad scenario.
     """
     config = resolve_scenario(scenario)
+    if duration is not None:
+        config = shortened(config, duration)
     check_criteria_signals(config)
     if not (realtime_rate >= 0.0 and np.isfinite(realtime_rate)):
         raise ConfigError(f"realtime_rate must be a finite number >= 0, got {realtime_rate!r}")
@@ -346,13 +372,11 @@ def _add_limit_ratios(log: dict[str, np.ndarray], config: SarosConfig) -> None:
     log["joint_jerk_limit_ratio"] = np.abs(jerk) / np.asarray(limits.max_jerk)
 
 
-def _add_reach(log: dict[str, np.ndarray], saros: Saros) -> None:
-    """Adds the satellite position and ``reach_error``: the end effector's
-    distance to the workspace point closest to the target, at the current
-    satellite pose (0 when it is where inverse kinematics sends it)."""
-    start = saros.chaser.satellite.floating_positions_start()
-    p_WS = log["plant_state"][:, start + 4 : start + 7]
-    log["satellite_position_W"] = p_WS
+def _add_reach(log: dict[str, np.ndarray]) -> None:
+    """Adds ``reach_error``: the end effector's distance to the workspace
+    point closest to the target, at the current satellite pose (0 when it is
+    where inverse kinematics sends it)."""
+    p_WS = log["satellite_position_W"]
     geometry = ArmGeometry()
     p_SShoulder = p_SA + geometry.p_AShoulder
     reach_error = np.empty(len(log["time"]))
