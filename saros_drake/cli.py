@@ -72,10 +72,12 @@ def _realtime_rate(text: str) -> float:
 def _run(args) -> int:
     from saros_drake.config import ConfigError
     from saros_drake.outputs.run_files import default_run_dir, write_run_files
-    from saros_drake.scenarios import resolve_scenario, run_scenario
+    from saros_drake.scenarios import resolve_scenario, run_scenario, shortened
 
     try:
         config = resolve_scenario(args.scenario)
+        if args.duration is not None:
+            config = shortened(config, args.duration)
     except ConfigError as error:
         print(f"saros run: error: {error}", file=sys.stderr)
         return EXIT_BAD_INPUT
@@ -243,6 +245,12 @@ def build_parser() -> argparse.ArgumentParser:
         help="pace the simulation at R times wall time (default 0: as fast as possible)",
     )
     run.add_argument("--no-replay", action="store_true", help="do not write replay.html")
+    run.add_argument(
+        "--duration",
+        type=float,
+        metavar="S",
+        help="end after S simulated seconds (events and criteria beyond are dropped)",
+    )
     run.set_defaults(handler=_run)
 
     hil = commands.add_parser(

@@ -21,9 +21,8 @@ import pytest
 from matplotlib.colors import rgb_to_hsv
 from matplotlib.image import imread
 
+from saros_drake.cli import main
 from saros_drake.model import models_dir
-from saros_drake.outputs.replay import write_replay
-from saros_drake.scenarios import resolve_scenario, run_scenario
 
 CHROMIUM = "/usr/bin/chromium"
 DURATION = 5.0  # s of test6: the arm is moving by then
@@ -208,10 +207,10 @@ def test_the_colour_check_accepts_the_chaser_colours():
 
 def test_replay_page_renders_the_chaser_in_headless_chromium(tmp_path):
     chromium = _chromium()
-    config = resolve_scenario("test6")
-    config.scenario.duration = DURATION
-    result = run_scenario(config)
-    page = write_replay(result, tmp_path / "replay.html")
+    # The replay exactly as `saros run` writes it.
+    out = tmp_path / "run"
+    assert main(["run", "test6", "--duration", str(DURATION), "--out", str(out)]) in (0, 1)
+    page = out / "replay.html"
     png = tmp_path / "replay.png"
     output = _screenshot(chromium, page, png, tmp_path / "chromium-profile")
     assert png.is_file(), output[-3000:]

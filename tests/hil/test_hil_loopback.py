@@ -67,8 +67,11 @@ class Mock:
     def run(self, config, **kwargs):
         return run_hil(config, epos=self.epos, link=self.link, **kwargs)
 
-    def stop(self) -> dict[str, str]:
-        if self.process.poll() is None:
+    def stop(self, *, interrupt: bool = True) -> dict[str, str]:
+        """Its statistics, after SIGINT (or, with ``interrupt=False``, after
+        it stopped by itself at its --duration: a SIGINT then could land
+        while it exits)."""
+        if interrupt and self.process.poll() is None:
             self.process.send_signal(signal.SIGINT)
         out, err = self.process.communicate(timeout=20)
         assert self.process.returncode == 0, err
@@ -165,7 +168,7 @@ def test_emulator_faults_are_counted_exactly(mock_factory, fault, counter):
     # The emulator stops first, so that the receiver sees all it sent.
     mock = mock_factory(fault, "7", "--rate", "100", "--duration", "2.5")
     hil = mock.run(_reach_config(3.5))
-    stats = mock.stop()
+    stats = mock.stop(interrupt=False)
     injected = int(stats[f"faults_{fault[2:]}"]) - int(stats["held_at_stop"])
     if counter == "lost":
         # A drop is seen as a gap only when a later state arrives.
