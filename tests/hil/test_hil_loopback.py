@@ -119,6 +119,10 @@ def _reach_config(duration: float):
         c for c in config.scenario.criteria if c.name in ("target reached", "arm at rest")
     ]
     config.hil.stale_timeout = 0.25
+    # A shared VM stalls now and then for 50-100 ms (the bare loop of `saros
+    # bench hil` shows it); these tests are about the link, not the abort
+    # policy (tests/hil/test_link_systems.py tests that).
+    config.hil.miss_policy = "warn"
     return config
 
 
@@ -223,9 +227,7 @@ def test_a_200_ms_stall_is_skipped_without_a_burst(mock_factory):
         if cycle == 300:
             time.sleep(0.2)
 
-    config = _reach_config(2.0)
-    config.hil.miss_policy = "warn"  # 50 misses in a row would abort (like RSI)
-    hil = mock.run(config, stall=stall)
+    hil = mock.run(_reach_config(2.0), stall=stall)
     mock.stop()
     assert hil.timing.cycles_missed >= 49  # the 200 ms, and what catching up took
     assert hil.timing.cycles_missed + hil.timing.cycles_sent == 501
