@@ -69,6 +69,18 @@ def _realtime_rate(text: str) -> float:
     return value
 
 
+def _print_judgement(result) -> None:
+    """A FATAL line if the run stopped early, then every criterion."""
+    if result.error:
+        print(f"FATAL: {result.error}")
+    for criterion in result.criteria:
+        status = "pass" if criterion.passed else "FAIL"
+        print(
+            f"  {status:4} {criterion.name}: {criterion.measured:.6g} "
+            f"{criterion.comparison} {criterion.threshold:.6g}"
+        )
+
+
 def _run(args) -> int:
     from saros_drake.config import ConfigError
     from saros_drake.outputs.run_files import default_run_dir, write_run_files
@@ -109,14 +121,7 @@ def _run(args) -> int:
         f"simulated {duration:g} s in {result.wall_time:.2f} s "
         f"({duration / max(result.wall_time, 1e-9):.0f}x real time)"
     )
-    if result.error:
-        print(f"FATAL: {result.error}")
-    for criterion in result.criteria:
-        status = "pass" if criterion.passed else "FAIL"
-        print(
-            f"  {status:4} {criterion.name}: {criterion.measured:.6g} "
-            f"{criterion.comparison} {criterion.threshold:.6g}"
-        )
+    _print_judgement(result)
     print(f"{'PASS' if result.passed else 'FAIL'}: outputs in {out_dir}/")
     print(f"  protocol: {files['protocol']}")
     print(f"  log:      {files['log']} (and log.npz)")
@@ -147,14 +152,7 @@ def _hil(args) -> int:
     files = write_run_files(result, out_dir, replay=not args.no_replay, extras=extras)
     write_timing_csv(hil, out_dir / "timing.csv")
     print("\n".join(hil.summary_lines()))
-    if result.error:
-        print(f"FATAL: {result.error}")
-    for criterion in result.criteria:
-        status = "pass" if criterion.passed else "FAIL"
-        print(
-            f"  {status:4} {criterion.name}: {criterion.measured:.6g} "
-            f"{criterion.comparison} {criterion.threshold:.6g}"
-        )
+    _print_judgement(result)
     print(
         f"{'PASS' if result.passed else 'FAIL'}: outputs in {out_dir}/ "
         f"(protocol {files['protocol'].name}, timing.csv)"
