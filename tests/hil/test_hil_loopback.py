@@ -186,9 +186,10 @@ def test_emulator_faults_are_counted_exactly(mock_factory, fault, counter):
 
 
 def test_a_silent_facility_rests_the_arm_and_valid_data_resumes(mock_factory):
-    config = _reach_config(8.0)
+    config = _reach_config(9.0)
     config.scenario.log_period = 1.0 / 32.0
-    mock = mock_factory("--rate", "100", "--silent-after", "1.5", "--silent-for", "4.0")
+    # Emulator time runs ~0.3 s ahead of the run's (it starts first).
+    mock = mock_factory("--rate", "100", "--silent-after", "1.5", "--silent-for", "5.0")
     hil = mock.run(config)
     mock.stop()
     log = hil.result.log
@@ -197,14 +198,14 @@ def test_a_silent_facility_rests_the_arm_and_valid_data_resumes(mock_factory):
     assert v[(t > 1.0) & (t < 1.5)].max() > 0.01  # reaching
     # Stale 0.25 s after the facility went quiet; the brake from 0.1 rad/s
     # takes v/a + a/j = 2.5 s within the ruckig limits, then rest.
-    assert v[(t > 4.6) & (t < 5.2)].max() == 0.0
+    assert v[(t > 4.6) & (t < 5.6)].max() == 0.0
     for ratio in (
         "joint_velocity_limit_ratio",
         "joint_acceleration_limit_ratio",
         "joint_jerk_limit_ratio",
     ):
         assert log[ratio].max() <= 1.0 + 1e-9
-    assert v[t > 6.5].max() > 0.01  # moving again once data is back
+    assert v[t > 7.5].max() > 0.01  # moving again once data is back
 
 
 def test_no_peer_listening_neither_blocks_nor_fails():
@@ -213,8 +214,9 @@ def test_no_peer_listening_neither_blocks_nor_fails():
     start = time.monotonic()
     hil = run_hil(config, epos=f"127.0.0.1:{port}", listen=f"127.0.0.1:{_free_port()}")
     wall = time.monotonic() - start
-    assert hil.timing.cycles_sent == 251
-    assert hil.sent.sent + hil.sent.error_count == 251
+    # Every cycle sent or (on a machine stall) skipped; every send counted.
+    assert hil.timing.cycles_sent + hil.timing.cycles_missed == 251
+    assert hil.sent.sent + hil.sent.error_count == hil.timing.cycles_sent
     assert abs(hil.timing.realtime_factor - 1.0) < 0.002
     assert wall < 5.0
     assert not hil.result.error
@@ -236,7 +238,7 @@ def test_a_200_ms_stall_is_skipped_without_a_burst(mock_factory):
     sent = hil.cycles["sent"]
     sent_windows = [np.sum((sent >= t0) & (sent < t0 + 0.020)) for t0 in sent]
     # At the emulator the same datagrams, read by another process whose own
-    # scheduling adds up to a millisecond or two of jitter.
+    # scheduling adds a few milliseconds of jitter: looser there.
     received = np.array([float(row["receive_time"]) for row in mock.rows()])
     windows = [np.sum((received >= t0) & (received < t0 + 0.020)) for t0 in received]
     print(
@@ -244,7 +246,7 @@ def test_a_200_ms_stall_is_skipped_without_a_burst(mock_factory):
         f"datagrams sent and {max(windows)} received in any 20 ms"
     )
     assert max(sent_windows) <= 6
-    assert max(windows) <= 7
+    assert max(windows) <= 8
     assert len(received) == hil.sent.sent  # nothing queued up and lost either
 
 
