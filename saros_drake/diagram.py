@@ -135,6 +135,20 @@ def _selector(rows: list[int], size: int) -> np.ndarray:
     return selection
 
 
+def add_chaser_and_target(builder: DiagramBuilder, config: SarosConfig, time_step: float):
+    """A plant (not finalized) and SceneGraph with the chaser and the target
+    welded at ``config.target``: (plant, scene_graph, chaser, target). Every
+    diagram that shares a run's state layout (the replay's too) builds it so."""
+    plant, scene_graph = AddMultibodyPlantSceneGraph(builder, time_step=time_step)
+    plant.set_name("plant")
+    chaser = add_chaser(plant)
+    X_WT = RigidTransform(
+        RotationMatrix(rotation_from_attitude_angles(config.target.attitude)),
+        config.target.position_W,
+    )
+    return plant, scene_graph, chaser, add_target(plant, X_WT)
+
+
 def add_saros(
     builder: DiagramBuilder, config: SarosConfig, meshcat: Meshcat | None = None
 ) -> Saros:
@@ -146,14 +160,9 @@ def add_saros(
     free to use.
     """
     config = validate_config(copy.deepcopy(config))
-    plant, scene_graph = AddMultibodyPlantSceneGraph(builder, time_step=config.plant.time_step)
-    plant.set_name("plant")
-    chaser = add_chaser(plant)
-    X_WT = RigidTransform(
-        RotationMatrix(rotation_from_attitude_angles(config.target.attitude)),
-        config.target.position_W,
+    plant, scene_graph, chaser, target = add_chaser_and_target(
+        builder, config, config.plant.time_step
     )
-    target = add_target(plant, X_WT)
     initial = config.initial_state
     plant.SetDefaultFloatingBaseBodyPose(chaser.satellite, _initial_pose(initial))
     for joint, angle in zip(chaser.joints, initial.joint_positions, strict=True):

@@ -70,14 +70,14 @@ from pydrake.geometry import (
     SceneGraph,
     Sphere,
 )
-from pydrake.math import RigidTransform, RotationMatrix
-from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, MultibodyPlant
+from pydrake.math import RigidTransform
+from pydrake.multibody.plant import MultibodyPlant
 from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.visualization import AddFrameTriadIllustration
 
 from saros_drake.config import SarosConfig
-from saros_drake.kinematics import rotation_from_attitude_angles
-from saros_drake.model import ChaserHandles, TargetHandles, add_chaser, add_target
+from saros_drake.diagram import add_chaser_and_target
+from saros_drake.model import ChaserHandles, TargetHandles
 
 #: Frames per simulated second of the recording (see the module docstring).
 DEFAULT_FRAME_RATE = 16.0
@@ -111,14 +111,7 @@ class ReplayDiagram:
 def _add_replay_plant(builder: DiagramBuilder, config: SarosConfig):
     """The chaser and the welded target, as :func:`~saros_drake.diagram.add_saros`
     adds them (same parse, same order, so the same state layout)."""
-    plant, scene_graph = AddMultibodyPlantSceneGraph(builder, time_step=0.0)
-    plant.set_name("plant")
-    chaser = add_chaser(plant)
-    X_WT = RigidTransform(
-        RotationMatrix(rotation_from_attitude_angles(config.target.attitude)),
-        config.target.position_W,
-    )
-    target = add_target(plant, X_WT)
+    plant, scene_graph, chaser, target = add_chaser_and_target(builder, config, 0.0)
     plant.Finalize()
     return plant, scene_graph, chaser, target
 
