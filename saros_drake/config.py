@@ -10,6 +10,7 @@ event schedules of the controllers and the logger never drift apart.
 
 import dataclasses
 import math
+import types
 import typing
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -335,7 +336,7 @@ def _check_types(raw, schema, where: str, source: str):
         return
     origin = typing.get_origin(schema)
     arguments = typing.get_args(schema)
-    if origin in (typing.Union, getattr(__import__("types"), "UnionType", None)):
+    if origin in (typing.Union, types.UnionType):
         if raw is None and type(None) in arguments:
             return
         (inner,) = [argument for argument in arguments if argument is not type(None)]

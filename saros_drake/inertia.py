@@ -9,7 +9,8 @@ import numpy as np
 from saros_drake.kinematics import as_finite_vector
 
 
-def _positive(value, name: str) -> float:
+def positive_number(value, name: str) -> float:
+    """``value`` as a float, or ValueError naming ``name`` unless finite and > 0."""
     if not (isinstance(value, int | float | np.floating) and math.isfinite(value)):
         raise ValueError(f"{name} must be a finite number, got {value!r}")
     if value <= 0.0:
@@ -34,10 +35,10 @@ def box_inertia(mass: float, length: float, width: float, height: float) -> np.n
     Returns:
         The 3×3 diagonal inertia matrix about the box's centre of mass.
     """
-    m = _positive(mass, "mass")
-    l = _positive(length, "length")  # noqa: E741 (l is the report's symbol)
-    w = _positive(width, "width")
-    h = _positive(height, "height")
+    m = positive_number(mass, "mass")
+    l = positive_number(length, "length")  # noqa: E741 (l is the report's symbol)
+    w = positive_number(width, "width")
+    h = positive_number(height, "height")
     return np.diag([m * (w**2 + h**2), m * (l**2 + h**2), m * (l**2 + w**2)]) / 12.0
 
 
@@ -55,6 +56,6 @@ def parallel_axis(I_C, mass: float, p_AC) -> np.ndarray:
     I_C = np.asarray(I_C, dtype=float)
     if I_C.shape != (3, 3) or not np.all(np.isfinite(I_C)):
         raise ValueError(f"I_C must be a finite 3×3 matrix, got {I_C.tolist()}")
-    m = _positive(mass, "mass")
+    m = positive_number(mass, "mass")
     p = as_finite_vector(p_AC, "p_AC")
     return I_C + m * (p @ p * np.eye(3) - np.outer(p, p))

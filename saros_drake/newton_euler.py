@@ -35,7 +35,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from saros_drake.inertia import box_inertia
+from saros_drake.inertia import box_inertia, positive_number
 from saros_drake.kinematics import ArmGeometry, as_finite_vector, p_SA
 
 # The joint axes u_i, each in its own child frame i (Craig's Ẑ_i): joint1
@@ -84,14 +84,6 @@ def _three(value, name: str) -> tuple:
     if len(items) != 3:
         raise ValueError(f"{name} must hold three entries, got {len(items)}")
     return items
-
-
-def _positive_mass(value, name: str) -> float:
-    if not (isinstance(value, int | float | np.floating) and math.isfinite(value)):
-        raise ValueError(f"{name} must be a finite number, got {value!r}")
-    if value <= 0.0:
-        raise ValueError(f"{name} must be positive, got {value!r}")
-    return float(value)
 
 
 def _inertia_matrix(value, name: str) -> np.ndarray:
@@ -145,7 +137,7 @@ class ArmInertia:
         # trust the numbers; the arrays are copies made read-only so that the
         # frozen dataclass really is (the default is shared by every call).
         masses = tuple(
-            _positive_mass(m, f"ArmInertia.masses[{i}]")
+            positive_number(m, f"ArmInertia.masses[{i}]")
             for i, m in enumerate(_three(self.masses, "ArmInertia.masses"))
         )
         coms = tuple(

@@ -53,6 +53,7 @@ from ruckig import (
 from saros_drake.config import JointTrajectoryConfig
 from saros_drake.kinematics import (
     ArmGeometry,
+    as_finite_vector,
     forward_kinematics,
     inverse_kinematics_unchecked,
     target_in_arm_frame_unchecked,
@@ -77,17 +78,9 @@ _SUCCESS = (Result.Working, Result.Finished)
 
 
 def _limit_vector(config: JointTrajectoryConfig, name: str, *, positive: bool) -> np.ndarray:
-    values = getattr(config, name)
     where = f"JointTrajectoryConfig.{name}"
-    try:
-        array = np.array(values, dtype=float)
-    except (TypeError, ValueError) as error:
-        raise ValueError(f"{where} must be {NUM_JOINTS} numbers, got {values!r}") from error
-    if array.shape != (NUM_JOINTS,):
-        raise ValueError(f"{where} must have {NUM_JOINTS} values, got {values!r}")
+    array = as_finite_vector(getattr(config, name), where, NUM_JOINTS).copy()
     for index, value in enumerate(array):
-        if not math.isfinite(value):
-            raise ValueError(f"{where}[{index}] must be finite, got {value!r}")
         if positive and value <= 0.0:
             raise ValueError(f"{where}[{index}] must be > 0, got {value!r}")
     return array
@@ -209,16 +202,7 @@ class JointTrajectoryGenerator(LeafSystem):
     # ----------------------------------------------------------- construction
 
     def _checked_initial_positions(self, initial_positions) -> np.ndarray:
-        try:
-            q0 = np.array(initial_positions, dtype=float)
-        except (TypeError, ValueError) as error:
-            raise ValueError(
-                f"initial_positions must be {NUM_JOINTS} numbers, got {initial_positions!r}"
-            ) from error
-        if q0.shape != (NUM_JOINTS,):
-            raise ValueError(
-                f"initial_positions must have {NUM_JOINTS} values, got {initial_positions!r}"
-            )
+        q0 = as_finite_vector(initial_positions, "initial_positions", NUM_JOINTS).copy()
         for index, value in enumerate(q0):
             low, high = self._q_min[index], self._q_max[index]
             if not low <= value <= high:
