@@ -1,12 +1,22 @@
 """Plays a scenario's timeline of events into the diagram's inputs."""
 
 import numpy as np
-from pydrake.systems.framework import LeafSystem
+from pydrake.systems.framework import Diagram, DiagramBuilder
+from pydrake.systems.primitives import Demultiplexer, TrajectorySource
+from pydrake.trajectories import PiecewisePolynomial
 
 from saros_drake.config import Event
 
+#: The commands, in the order of the timeline's rows: name -> size.
+COMMANDS = {
+    "satellite_control_enable": 1,
+    "attitude_command": 3,
+    "robot_enable": 1,
+    "target_position_W": 3,
+}
 
-class ScenarioSequencer(LeafSystem):
+
+class ScenarioSequencer(Diagram):
     """Piecewise-constant commands from a timeline of events.
 
     Each event sets some of the four commands at its time; the others keep
@@ -20,8 +30,11 @@ class ScenarioSequencer(LeafSystem):
         robot_enable: vector(1), 1.0 = robot on.
         target_position_W: vector(3), target point p_WT (m, in W).
 
-    No state: the outputs are a pure function of the context's time, so the
-    system is deterministic and restarts with the context.
+    No state: the outputs are a zero-order hold of the timeline at the
+    context's time (Drake's C++ TrajectorySource of a piecewise-constant
+    PiecewisePolynomial, then a Demultiplexer), so the system is
+    deterministic, restarts with the context and costs no Python call when
+    the controllers sample it.
     """
 
     def __init__(self, events: list[Event], *, initial_attitude_command, initial_target_W):
@@ -44,24 +57,18 @@ class ScenarioSequencer(LeafSystem):
                 times.append(event.time)
                 rows.append(row)
         self._times = np.array(times)
-        self._rows = np.array(rows)
-        for name, columns in (
-            ("satellite_control_enable", slice(0, 1)),
-            ("attitude_command", slice(1, 4)),
-            ("robot_enable", slice(4, 5)),
-            ("target_position_W", slice(5, 8)),
-        ):
-            self.DeclareVectorOutputPort(
-                name,
-                columns.stop - columns.start,
-                lambda context, output, columns=columns: output.SetFromVector(
-                    self._row(context.get_time())[columns]
-                ),
-                prerequisites_of_calc={self.time_ticket()},
-            )
-
-    def _row(self, time: float) -> np.ndarray:
-        return self._rows[np.searchsorted(self._times, time, side="right") - 1]
+        # A zero-order hold needs a segment after the last switch; beyond its
+        # end the polynomial holds its last value, so one second will do.
+        timeline = PiecewisePolynomial.ZeroOrderHold(
+            [*times, times[-1] + 1.0], np.array([*rows, rows[-1]]).T
+        )
+        builder = DiagramBuilder()
+        source = builder.AddNamedSystem("timeline", TrajectorySource(timeline))
+        split = builder.AddNamedSystem("commands", Demultiplexer(list(COMMANDS.values())))
+        builder.Connect(source.get_output_port(), split.get_input_port())
+        for index, name in enumerate(COMMANDS):
+            builder.ExportOutput(split.get_output_port(index), name)
+        builder.BuildInto(self)
 
     @property
     def switch_times(self) -> np.ndarray:
