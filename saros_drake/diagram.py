@@ -62,7 +62,7 @@ from pydrake.systems.framework import (
     InputPort,
     OutputPort,
 )
-from pydrake.systems.primitives import MatrixGain, PassThrough, Saturation
+from pydrake.systems.primitives import MatrixGain, Multiplexer, PassThrough, Saturation
 
 from saros_drake.config import InitialState, SarosConfig, validate_config
 from saros_drake.kinematics import rotation_from_attitude_angles
@@ -195,8 +195,20 @@ def add_saros(
     builder.Connect(
         monitor.GetOutputPort("satellite_angular_velocity"), attitude_pid.GetInputPort("w_WS_S")
     )
+    # The torque in W as the generalized forces of the satellite's free
+    # joint: its first three velocities are w_WS_W and its body origin is
+    # the satellite's CoM, so this is the pure torque of the PID's
+    # ``spatial_force`` without a Python call per integrator stage (a C++
+    # gain on a state output port). The spatial force input stays free.
+    w_start = chaser.satellite.floating_velocities_start_in_v()
+    torque_to_generalized = np.zeros((plant.num_velocities(), 3))
+    torque_to_generalized[w_start : w_start + 3, :] = np.eye(3)
+    attitude_actuation = builder.AddNamedSystem(
+        "attitude_actuation", MatrixGain(torque_to_generalized)
+    )
+    builder.Connect(attitude_pid.GetOutputPort("torque_W"), attitude_actuation.get_input_port())
     builder.Connect(
-        attitude_pid.GetOutputPort("spatial_force"), plant.get_applied_spatial_force_input_port()
+        attitude_actuation.get_output_port(), plant.get_applied_generalized_force_input_port()
     )
 
     # Arm: ruckig trajectory from the current pose (dynamic correction), then
@@ -218,9 +230,16 @@ def add_saros(
         "joint_servo", PidController(servo_config.kp, servo_config.ki, servo_config.kd)
     )
     builder.Connect(joint_state.get_output_port(), servo.get_input_port_estimated_state())
+    # [q_d; v_d] from the generator's state output ports through a C++
+    # Multiplexer: the servo reads it at every integrator stage.
+    desired_state = builder.AddNamedSystem("desired_joint_state", Multiplexer([3, 3]))
     builder.Connect(
-        joint_trajectory.GetOutputPort("desired_state"), servo.get_input_port_desired_state()
+        joint_trajectory.GetOutputPort("desired_positions"), desired_state.get_input_port(0)
     )
+    builder.Connect(
+        joint_trajectory.GetOutputPort("desired_velocities"), desired_state.get_input_port(1)
+    )
+    builder.Connect(desired_state.get_output_port(), servo.get_input_port_desired_state())
     limit = np.asarray(servo_config.torque_limit, dtype=float)
     torque_limiter = builder.AddNamedSystem("joint_torque_limit", Saturation(-limit, limit))
     builder.Connect(servo.get_output_port_control(), torque_limiter.get_input_port())

@@ -214,3 +214,28 @@ def test_chaser_pose_output_is_the_satellite_pose(mid_reach):
     )
     np.testing.assert_allclose(X_WS.GetAsMatrix4(), expected.GetAsMatrix4(), atol=0)
     assert isinstance(X_WS, RigidTransform)
+
+
+def test_attitude_torque_reaches_the_plant_as_the_pids_spatial_force(mid_reach):
+    """add_saros applies the PID's torque_W through the plant's applied
+    generalized force input; the plant must accelerate exactly as under the
+    PID's own ``spatial_force`` output (a pure torque at the satellite CoM)."""
+    saros, contexts = mid_reach
+    plant = saros.plant
+    pid = saros.attitude_pid
+    for context in contexts:
+        plant_context = plant.GetMyContextFromRoot(context)
+        torque_W = pid.GetOutputPort("torque_W").Eval(pid.GetMyContextFromRoot(context))
+        assert np.abs(torque_W).max() > 1e-3  # the PID is at work here
+        in_diagram = plant.EvalTimeDerivatives(plant_context).CopyToVector()
+        # The same plant state and joint torques, the torque now as the
+        # PID's spatial force, in a context of the plant alone.
+        alone = plant.CreateDefaultContext()
+        plant.SetPositionsAndVelocities(alone, plant.GetPositionsAndVelocities(plant_context))
+        actuation_port = plant.get_actuation_input_port(saros.chaser.model_instance)
+        actuation_port.FixValue(alone, actuation_port.Eval(plant_context))
+        plant.get_applied_spatial_force_input_port().FixValue(
+            alone, pid.GetOutputPort("spatial_force").Eval(pid.GetMyContextFromRoot(context))
+        )
+        expected = plant.EvalTimeDerivatives(alone).CopyToVector()
+        np.testing.assert_allclose(in_diagram, expected, rtol=1e-12, atol=1e-14)

@@ -28,7 +28,7 @@ from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.math import SpatialForce
 from pydrake.multibody.plant import ExternallyAppliedSpatialForce
 from pydrake.multibody.tree import BodyIndex
-from pydrake.systems.framework import BasicVector, LeafSystem
+from pydrake.systems.framework import LeafSystem
 
 from saros_drake.config import AttitudeControlConfig
 from saros_drake.kinematics import rotation_from_attitude_angles
@@ -62,60 +62,62 @@ class AttitudePid(LeafSystem):
 
     Output ports, all computed from the discrete state alone (they change only
     at the samples, so the continuous integrator never calls back into
-    Python for them):
+    Python for them; the three vector ports are Drake's state output ports):
 
     - ``torque_S`` (3, N·m, in S): the commanded actuator torque on the
       satellite, |torque_S[i]| ≤ torque_limit[i].
+    - ``torque_W`` (3, N·m, in W): the same torque expressed in W, as held
+      until the next sample. On a floating satellite whose body origin is its
+      centre of mass these are the generalized forces of the free joint's
+      rotational velocities (Drake's w_WS_W), which is how ``add_saros``
+      applies it: through the plant's applied generalized force input, with
+      no Python call per integrator stage.
     - ``spatial_force`` (abstract list of one ExternallyAppliedSpatialForce):
-      for the plant's applied spatial force input: a pure torque
-      F_Bq_W = (torque_W, 0) on the satellite body at its origin, which is
-      the satellite's centre of mass (p_BoBq_B = 0). The attitude actuators
-      never put a net force on the ensemble.
+      the same torque for the plant's applied spatial force input: a pure
+      torque F_Bq_W = (torque_W, 0) on the satellite body at its origin, which
+      is the satellite's centre of mass (p_BoBq_B = 0). The attitude
+      actuators never put a net force on the ensemble.
     - ``integral`` (3, rad·s): the integral of the error I, for monitoring.
 
-    Discrete state (one group of 10, updated every ``config.period`` from
-    t = 0):
+    Discrete state, four groups (indices ``INTEGRAL``, ``ENABLED``,
+    ``TORQUE_S``, ``TORQUE_W``), updated every ``config.period`` from t = 0:
 
-    - [0:3] ``integral`` I (rad·s), per axis of S, within ±integral_limit;
-    - [3] ``enabled``: the enable (0 or 1) seen at the last sample, so that
+    - ``integral`` I (3, rad·s), per axis of S, within ±integral_limit;
+    - ``enabled`` (1): the enable (0 or 1) seen at the last sample, so that
       a rising edge resets I to zero;
-    - [4:7] ``torque_S`` (N·m, in S): the torque of the last sample;
-    - [7:10] ``torque_W`` = R_WS(t_k) torque_S (N·m, in W).
+    - ``torque_S`` (3, N·m, in S): the torque of the last sample;
+    - ``torque_W`` = R_WS(t_k) torque_S (3, N·m, in W).
 
     The torque is held constant *in W* between samples (a zero-order hold of
-    one period, 1/16 s by default): torque_W is what the plant receives.
-    During one hold the satellite turns by |w_WS| T: 1.3 mrad at 0.02 rad/s
-    (the peak rate of a 10° step with the default gains), 2 mrad at the
+    one period, 1/8 s by default): torque_W is what the plant receives.
+    During one hold the satellite turns by |w_WS| T: 2.5 mrad at 0.02 rad/s
+    (the peak rate of a 10° step with the default gains), 4 mrad at the
     0.033 rad/s of a combined 10°/-5°/15° maneuver, so the torque seen in S
-    drifts from torque_S by at most that fraction (0.2 %) before the next
+    drifts from torque_S by at most that fraction (0.4 %) before the next
     sample.
 
     When ``enable`` ≤ 0.5 the torque is exactly zero and I stays zero. On the
     sample where enable rises, I is reset to zero before it is used.
     """
 
-    #: Slices of the discrete state vector.
-    INTEGRAL = slice(0, 3)
-    ENABLED = 3
-    TORQUE_S = slice(4, 7)
-    TORQUE_W = slice(7, 10)
-    STATE_SIZE = 10
+    #: Discrete state groups.
+    INTEGRAL, ENABLED, TORQUE_S, TORQUE_W = range(4)
+    #: Their sizes.
+    GROUP_SIZES = (3, 1, 3, 3)
 
     def __init__(self, config: AttitudeControlConfig, satellite_body_index: BodyIndex):
         super().__init__()
         # Copies: the config is never written, and later edits to it do not
         # reach a built system.
         self._period = float(config.period)
-        self._kp = np.array(config.kp, dtype=float)
-        self._ki = np.array(config.ki, dtype=float)
-        self._kd = np.array(config.kd, dtype=float)
-        self._torque_limit = np.array(config.torque_limit, dtype=float)
-        self._integral_limit = np.array(config.integral_limit, dtype=float)
-        self._integral_band = np.array(config.integral_band, dtype=float)
+        # Per-axis parameters as tuples of Python floats: the update works on
+        # three numbers at a time, where numpy's per-call cost dominates.
         for name in ("kp", "ki", "kd", "torque_limit", "integral_limit", "integral_band"):
-            if getattr(self, f"_{name}").shape != (3,):
-                values = getattr(config, name)
+            values = getattr(config, name)
+            array = np.array(values, dtype=float)
+            if array.shape != (3,):
                 raise ValueError(f"AttitudeControlConfig.{name} needs 3 values, got {values}")
+            setattr(self, f"_{name}", tuple(array.tolist()))
         if not self._period > 0.0:
             raise ValueError(f"AttitudeControlConfig.period must be > 0 s, got {config.period!r}")
         self._body_index = BodyIndex(int(satellite_body_index))
@@ -126,24 +128,20 @@ class AttitudePid(LeafSystem):
         self._enable = self.DeclareVectorInputPort("enable", 1)
         self._feedforward = self.DeclareVectorInputPort("feedforward_torque_S", 3)
 
-        self.DeclareDiscreteState(BasicVector(np.zeros(self.STATE_SIZE)))
+        groups = [self.DeclareDiscreteState(size) for size in self.GROUP_SIZES]
         self.DeclarePeriodicDiscreteUpdateEvent(
             period_sec=self._period, offset_sec=0.0, update=self._update
         )
 
-        state_only = {self.xd_ticket()}
-        self.DeclareVectorOutputPort(
-            "torque_S", 3, self._calc_torque_S, prerequisites_of_calc=state_only
-        )
+        self.DeclareStateOutputPort("torque_S", groups[self.TORQUE_S])
+        self.DeclareStateOutputPort("torque_W", groups[self.TORQUE_W])
         self.DeclareAbstractOutputPort(
             "spatial_force",
             lambda: AbstractValue.Make([ExternallyAppliedSpatialForce()]),
             self._calc_spatial_force,
-            prerequisites_of_calc=state_only,
+            prerequisites_of_calc={self.discrete_state_ticket(groups[self.TORQUE_W])},
         )
-        self.DeclareVectorOutputPort(
-            "integral", 3, self._calc_integral, prerequisites_of_calc=state_only
-        )
+        self.DeclareStateOutputPort("integral", groups[self.INTEGRAL])
 
     @property
     def period(self) -> float:
@@ -156,38 +154,49 @@ class AttitudePid(LeafSystem):
         return rotation_vector(X_WS.rotation().InvertAndCompose(R_WC))
 
     def _update(self, context, discrete_state):
-        x = discrete_state.get_mutable_value()
         if not self._enable.Eval(context)[0] > 0.5:
-            x[:] = 0.0
+            for group, size in enumerate(self.GROUP_SIZES):
+                discrete_state.get_mutable_vector(group).SetFromVector(np.zeros(size))
             return
-        integral = np.zeros(3) if x[self.ENABLED] < 0.5 else x[self.INTEGRAL].copy()
+        if context.get_discrete_state(self.ENABLED).GetAtIndex(0) > 0.5:
+            integral = context.get_discrete_state(self.INTEGRAL).get_value()
+        else:
+            integral = np.zeros(3)  # rising edge: reset
         X_WS = self._X_WS.Eval(context)
-        error = self.attitude_error(X_WS, self._command.Eval(context))
-        demand = self._kp * error + self._ki * integral - self._kd * self._w_WS_S.Eval(context)
+        error = self.attitude_error(X_WS, self._command.Eval(context)).tolist()
+        rate = self._w_WS_S.Eval(context).tolist()
         if self._feedforward.HasValue(context):
-            demand = demand + self._feedforward.Eval(context)
-        torque_S = np.clip(demand, -self._torque_limit, self._torque_limit)
-        # Conditional integration: an axis saturated in the direction of its
-        # error does not integrate (anti-windup).
-        winding = (
-            ((demand > self._torque_limit) & (error > 0.0))
-            | ((demand < -self._torque_limit) & (error < 0.0))
-            | (np.abs(error) > self._integral_band)
+            feedforward = self._feedforward.Eval(context).tolist()
+        else:
+            feedforward = (0.0, 0.0, 0.0)
+        # Per axis, on Python floats (three numbers: cheaper than numpy).
+        torque_S, next_integral = [], []
+        for i, (e, w, ff, stored) in enumerate(
+            zip(error, rate, feedforward, integral.tolist(), strict=True)
+        ):
+            limit = self._torque_limit[i]
+            demand = self._kp[i] * e + self._ki[i] * stored - self._kd[i] * w + ff
+            torque_S.append(min(max(demand, -limit), limit))
+            # Conditional integration: an axis saturated in the direction of
+            # its error does not integrate (anti-windup), nor one whose error
+            # is outside the band.
+            winding = (
+                (demand > limit and e > 0.0)
+                or (demand < -limit and e < 0.0)
+                or abs(e) > self._integral_band[i]
+            )
+            stored = stored if winding else stored + self._period * e
+            bound = self._integral_limit[i]
+            next_integral.append(min(max(stored, -bound), bound))
+        discrete_state.get_mutable_vector(self.INTEGRAL).SetFromVector(next_integral)
+        discrete_state.get_mutable_vector(self.ENABLED).SetAtIndex(0, 1.0)
+        discrete_state.get_mutable_vector(self.TORQUE_S).SetFromVector(torque_S)
+        discrete_state.get_mutable_vector(self.TORQUE_W).SetFromVector(
+            X_WS.rotation().matrix() @ torque_S
         )
-        integral = np.where(winding, integral, integral + self._period * error)
-        x[self.INTEGRAL] = np.clip(integral, -self._integral_limit, self._integral_limit)
-        x[self.ENABLED] = 1.0
-        x[self.TORQUE_S] = torque_S
-        x[self.TORQUE_W] = X_WS.rotation().multiply(torque_S)
-
-    def _calc_torque_S(self, context, output):
-        output.SetFromVector(context.get_discrete_state_vector().value()[self.TORQUE_S])
-
-    def _calc_integral(self, context, output):
-        output.SetFromVector(context.get_discrete_state_vector().value()[self.INTEGRAL])
 
     def _calc_spatial_force(self, context, output):
-        torque_W = context.get_discrete_state_vector().value()[self.TORQUE_W]
+        torque_W = context.get_discrete_state(self.TORQUE_W).get_value()
         force = ExternallyAppliedSpatialForce()
         force.body_index = self._body_index
         force.p_BoBq_B = np.zeros(3)

@@ -3,22 +3,23 @@ against closed-form responses.
 
 Closed loop (test_step_matches_*): a single free rigid body, inertia
 diag(450, 500, 550) kg·m², zero gravity, continuous-time plant (RK3, max step
-1/16 s, accuracy 1e-6), driven by the PID's ``spatial_force``; a 10° step
-about y (J = 500 kg·m²). Measured on drake 1.51.1 (py3.11) and 1.58
-(py3.12):
+T = the default period, 1/8 s, accuracy 1e-6), driven by the PID's
+``spatial_force``; a 10° step about y (J = 500 kg·m²). Measured on drake
+1.51.1 (py3.11) and 1.58 (py3.12):
 
 - ki = 0, kp = 45, kd = 280 (ζ = 0.933) and kd = 300 (ζ = 1): the
-  sampled pitch equals the exact sampled-data recursion of the 16 Hz
-  zero-order hold to 4e-13 rad, and differs from the continuous PD response
-  by 0.37 % (ζ = 0.933) and 0.36 % (ζ = 1) of the step. That difference is
-  the hold's half-period delay: (T/2) max|θ'| = 0.03125 s × 0.020 rad/s =
-  0.36 % (0.35 %) of the step. The other two axes stay exactly 0.
-- the defaults (kp 45, ki 1, kd 280): overshoot 11.2 %, 2 % settling
-  91.8 s, peak torque 7.85 N·m. The integral of the error over a step
-  response is exactly zero with integral action, so the 6.2 rad·s·(step)
-  that the PD part accumulates must come back as overshoot, through the
-  slow pole at -0.026 rad/s. With ki = 0.1 the same run gives 1.4 %,
-  15.6 s and 7.85 N·m.
+  sampled pitch equals the exact sampled-data recursion of the 8 Hz
+  zero-order hold to 7e-12 rad, and differs from the continuous PD response
+  by 0.75 % (ζ = 0.933) and 0.72 % (ζ = 1) of the step. That difference is
+  the hold's half-period delay: (T/2) max|θ'| = 0.0625 s × 0.020 rad/s =
+  0.73 % of the step. The other two axes stay exactly 0. (At 16 Hz: 0.37 %
+  and 0.36 %, half as much.)
+- ki = 1 and no integral band: overshoot 11.2 %, 2 % settling 91.9 s, peak
+  torque 7.85 N·m. The integral of the error over a step response is
+  exactly zero with integral action, so the 6.2 rad·s·(step) that the PD
+  part accumulates must come back as overshoot, through the slow pole at
+  -0.026 rad/s. With ki = 0.1 the same run gives 1.4 %, 15.6 s and 7.85
+  N·m; with the defaults (ki = 0.1 within a 0.5° band) 0.05 %, 16.9 s.
 """
 
 import dataclasses
@@ -84,13 +85,25 @@ def _fix(pid, context, *, X_WS=None, w=(0, 0, 0), command=(0, 0, 0), enable=1.0,
 
 
 def _state(integral=(0, 0, 0), enabled=1.0, torque_S=(0, 0, 0), torque_W=(0, 0, 0)):
+    """The four discrete state groups as one flat vector (10)."""
     return np.r_[integral, enabled, torque_S, torque_W].astype(float)
 
 
+def _groups(flat):
+    return np.split(np.asarray(flat, dtype=float), np.cumsum(AttitudePid.GROUP_SIZES)[:-1])
+
+
+def _set_state(context, flat) -> None:
+    for group, value in enumerate(_groups(flat)):
+        context.SetDiscreteState(group, value)
+
+
 def _update(pid, context) -> np.ndarray:
-    """One periodic discrete update, written back into the context."""
-    x = pid.EvalUniquePeriodicDiscreteUpdate(context).get_vector().value().copy()
-    context.SetDiscreteState(x)
+    """One periodic discrete update, written back into the context; the new
+    state as one flat vector (see _state)."""
+    values = pid.EvalUniquePeriodicDiscreteUpdate(context)
+    x = np.concatenate([values.get_vector(i).value() for i in range(values.num_groups())])
+    _set_state(context, x)
     return x
 
 
@@ -113,8 +126,9 @@ def test_ports_and_state_layout():
         "feedforward_torque_S",
     ]
     names = [pid.get_output_port(i).get_name() for i in range(pid.num_output_ports())]
-    assert names == ["torque_S", "spatial_force", "integral"]
-    assert context.get_discrete_state_vector().size() == 10
+    assert names == ["torque_S", "torque_W", "spatial_force", "integral"]
+    assert context.num_discrete_state_groups() == 4
+    assert [context.get_discrete_state(i).size() for i in range(4)] == [3, 1, 3, 3]
     assert pid.period == 1.0 / 16.0
     # Outputs come from the discrete state alone: no direct feedthrough.
     for i in range(pid.num_input_ports()):
@@ -155,7 +169,7 @@ def test_one_update_equals_hand_computation_at_large_angle():
     integral = np.array([0.3, -0.2, 0.1])
     pid, context = _system()
     _fix(pid, context, X_WS=X_WS, w=w, command=angles_C)
-    context.SetDiscreteState(_state(integral))
+    _set_state(context, _state(integral))
 
     R_SC = X_WS.rotation().matrix().T @ rotation_from_attitude_angles(angles_C)
     e = _log_by_hand(R_SC)
@@ -186,7 +200,7 @@ def test_one_update_with_one_axis_saturated():
     integral = np.array([0.3, -0.2, 0.1])
     pid, context = _system(config)
     _fix(pid, context, X_WS=X_WS, w=w, command=angles_C)
-    context.SetDiscreteState(_state(integral))
+    _set_state(context, _state(integral))
     e = _log_by_hand(X_WS.rotation().matrix().T @ rotation_from_attitude_angles(angles_C))
     demand = np.array([4.0, 5.0, 6.0]) * e + np.array([0.5, 1.0, 2.0]) * integral
     demand -= np.array([100.0, 200.0, 300.0]) * w
@@ -224,7 +238,7 @@ def test_rising_edge_resets_integral_and_disabled_torque_is_zero():
     command, w = np.array([0.05, -0.04, 0.03]), np.array([0.001, 0.002, -0.001])
     e = _log_by_hand(rotation_from_attitude_angles(command))
     _fix(pid, context, command=command, w=w, enable=0.0)
-    context.SetDiscreteState(_state([0.5, -0.5, 1.0], 1.0, [3, 2, 1], [3, 2, 1]))
+    _set_state(context, _state([0.5, -0.5, 1.0], 1.0, [3, 2, 1], [3, 2, 1]))
     x = _update(pid, context)
     np.testing.assert_array_equal(x, np.zeros(10))
     torque_S, integral, forces = _outputs(pid, context)
@@ -235,7 +249,7 @@ def test_rising_edge_resets_integral_and_disabled_torque_is_zero():
     for _ in range(20):
         np.testing.assert_array_equal(_update(pid, context), np.zeros(10))
     # A stale integral with enable previously off: the rising edge ignores it.
-    context.SetDiscreteState(_state([0.5, -0.5, 1.0], 0.0))
+    _set_state(context, _state([0.5, -0.5, 1.0], 0.0))
     pid.GetInputPort("enable").FixValue(context, [1.0])
     x = _update(pid, context)
     kp, kd = np.array([4.0, 5.0, 6.0]), np.array([100.0, 200.0, 300.0])
@@ -260,9 +274,9 @@ def test_saturation_and_anti_windup():
     pid, context = _system(config)
     _fix(pid, context, command=command)
     start = np.array([0.3, 1.99, -0.4])
-    context.SetDiscreteState(_state(start))
+    _set_state(context, _state(start))
     np.testing.assert_allclose(pid.attitude_error(RigidTransform(), command), r, atol=1e-12)
-    for _ in range(200):  # 12.5 s of samples with a constant huge error
+    for _ in range(200):  # 200 samples of a constant huge error
         x = _update(pid, context)
         np.testing.assert_array_equal(x[[4, 6]], [-20.0, 20.0])  # clipped exactly
         np.testing.assert_array_equal(x[[0, 2]], start[[0, 2]])  # no wind-up
@@ -273,10 +287,10 @@ def test_saturation_and_anti_windup():
     # x error -0.01 rad, but w_x = -0.5 rad/s makes the demand +139.6 N·m.
     pid2, context2 = _system(config)
     _fix(pid2, context2, command=[-0.01, 0, 0], w=[-0.5, 0, 0])
-    context2.SetDiscreteState(_state([1.0, 0, 0]))
+    _set_state(context2, _state([1.0, 0, 0]))
     x = _update(pid2, context2)
     assert x[4] == 20.0
-    assert x[0] == pytest.approx(1.0 - 0.01 / 16.0, rel=1e-9)
+    assert x[0] == pytest.approx(1.0 - 0.01 * config.period, rel=1e-9)
 
 
 def test_feedforward_unconnected_is_zero_and_connected_adds():
@@ -329,7 +343,7 @@ def test_spatial_force_is_pure_torque_in_W_at_body_origin():
 
 J = 500.0  # kg·m², about the y axis of the test body
 STEP = np.deg2rad(10.0)
-T = 1.0 / 16.0
+T = AttitudeControlConfig().period  # the default sample period
 
 
 class _BodyState(LeafSystem):
@@ -439,13 +453,13 @@ def test_step_matches_closed_form_pd_response(kd):
     # Exact against the sampled-data recursion (measured 4e-13 rad).
     np.testing.assert_allclose(pitch, _sampled_pd_response(len(t) - 1, 45.0, kd), atol=1e-9)
     # Against the continuous PD: the hold delays the torque by T/2 on
-    # average, so θ lags by about (T/2) max|θ'|: measured 0.37 % of the step
-    # for an estimate of 0.36 %; allow 0.5 %.
+    # average, so θ lags by about (T/2) max|θ'|.
     rate = np.gradient(pitch, t)
     lag = T / 2.0 * np.abs(rate).max()
     deviation = np.abs(pitch - _pd_response(t, 45.0, kd)).max()
+    print(f"kd {kd}: deviation from the continuous PD {deviation / STEP:.2%} of the step")
     assert deviation == pytest.approx(lag, rel=0.1)
-    assert deviation < 0.005 * STEP
+    assert deviation < 0.01 * STEP
     assert np.abs(torques).max() == pytest.approx(45.0 * STEP, rel=1e-12)
 
 
@@ -461,7 +475,7 @@ def _step_metrics(config):
 
 
 def test_default_gains_settle_a_10_degree_step():
-    """Measured with ki = 1 and no integral band: settling 91.8 s, overshoot
+    """Measured with ki = 1 and no integral band: settling 91.9 s, overshoot
     11.2 % -> fails; with the defaults (ki = 0.1, band 0.5°) it passes."""
     config = AttitudeControlConfig()
     settling, overshoot, peak, settled = _step_metrics(config)
@@ -480,8 +494,8 @@ def test_integral_band_keeps_large_errors_out_of_the_integral():
     pid, context = _system(config)
     # 0.2 rad about x (outside the band), 0.005 rad about y (inside).
     _fix(pid, context, command=[0.2, 0.005, 0.0])
-    context.SetDiscreteState(_state(np.zeros(3), enabled=1.0))
+    _set_state(context, _state(np.zeros(3), enabled=1.0))
     x = _update(pid, context)
     error = pid.attitude_error(RigidTransform(), [0.2, 0.005, 0.0])
     assert x[0] == 0.0
-    assert x[1] == pytest.approx(error[1] / 16.0, rel=1e-12)
+    assert x[1] == pytest.approx(error[1] * config.period, rel=1e-12)
