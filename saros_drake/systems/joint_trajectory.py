@@ -72,7 +72,6 @@ _POSITION_SLACK = 1e-10
 _DEFAULT_GEOMETRY = ArmGeometry()
 # Largest |RᵀR - I| entry of an X_WS input accepted as a rotation.
 _ORTHONORMAL_TOLERANCE = 1e-6
-_IDENTITY = np.eye(3)
 # Results of Ruckig.calculate that mean "a trajectory was computed".
 _SUCCESS = (Result.Working, Result.Finished)
 
@@ -164,7 +163,23 @@ class JointTrajectoryGenerator(LeafSystem):
                     f"{self._q_min[index]!r} must be below "
                     f"max_position[{index}] = {self._q_max[index]!r}"
                 )
+        self._q_min_floats = tuple(self._q_min.tolist())
+        self._q_max_floats = tuple(self._q_max.tolist())
         q0 = self._checked_initial_positions(initial_positions)
+        # Per joint, the longest move from rest that surely ends within half
+        # a period. The jerk-limited rest-to-rest move of a distance d (jerk
+        # ±j_max for τ, 2τ, τ) covers d = 2 j_max τ³ in 4τ with peak
+        # acceleration j_max τ and peak velocity j_max τ²; ruckig's
+        # time-optimal move is no longer. Half a period leaves ruckig's
+        # rounding of its duration far behind.
+        tau = np.minimum.reduce(
+            [
+                np.full(NUM_JOINTS, period / 8.0),
+                self._a_max / self._j_max,
+                np.sqrt(self._v_max / self._j_max),
+            ]
+        )
+        self._settle_distance = 2.0 * self._j_max * tau**3
         self._dynamic_correction = bool(config.dynamic_correction)
         self._geometry = geometry
 
@@ -229,47 +244,52 @@ class JointTrajectoryGenerator(LeafSystem):
         output.SetFromVector(np.concatenate((q, v)))
 
     def _update(self, context, discrete_state):
+        # Drake hands the handler a copy of the current discrete state, so
+        # only the groups that change are written.
         state = context.get_discrete_state()
-        q, v, a = (
-            np.array(state.get_vector(index).get_value())
-            for index in (self._q_index, self._v_index, self._a_index)
-        )
-        p_AT = np.array(state.get_vector(self._p_AT_index).get_value())
         was_enabled = state.get_vector(self._enabled_index).GetAtIndex(0) > 0.5
-        reachable = state.get_vector(self._reachable_index).GetAtIndex(0)
-        rejected = state.get_vector(self._rejected_index).GetAtIndex(0)
-
         enable = float(self._enable_port.Eval(context)[0])
-        enabled = False
-        if not math.isfinite(enable):
-            rejected += 1.0
-        elif enable > 0.5:
+        p_AT, rejected = None, not math.isfinite(enable)
+        if enable > 0.5:
             if was_enabled and not self._dynamic_correction:
-                measured = p_AT  # the value frozen at the rising edge
+                p_AT = state.get_vector(self._p_AT_index).get_value()  # frozen at the edge
             else:
-                measured = self._measured_target(context)
-            if measured is None:
-                rejected += 1.0
-            else:
-                enabled, p_AT = True, measured
+                p_AT = self._measured_target(context)
+            rejected = p_AT is None
+        if rejected:
+            count = state.get_vector(self._rejected_index).GetAtIndex(0) + 1.0
+            discrete_state.get_mutable_vector(self._rejected_index).SetAtIndex(0, count)
+        enabled = p_AT is not None
+        if enabled != was_enabled:
+            discrete_state.get_mutable_vector(self._enabled_index).SetAtIndex(
+                0, 1.0 if enabled else 0.0
+            )
 
+        q = state.get_vector(self._q_index).get_value()
+        v = state.get_vector(self._v_index).get_value()
+        a = state.get_vector(self._a_index).get_value()
         if enabled:
+            discrete_state.get_mutable_vector(self._p_AT_index).SetFromVector(p_AT)
             goal, is_reachable = self._joint_goal(p_AT, q[0])
-            reachable = 1.0 if is_reachable else 0.0
+            discrete_state.get_mutable_vector(self._reachable_index).SetAtIndex(
+                0, 1.0 if is_reachable else 0.0
+            )
+            if not (v.any() or a.any()) and (np.abs(goal - q) <= self._settle_distance).all():
+                # From rest, a move this short ends within the period: the
+                # step lands on the goal at rest (what _move_step returns
+                # through _sample, without building a ruckig trajectory).
+                # Dynamic correction moves a held goal by ~1e-9 rad a period.
+                if not np.array_equal(q, goal):
+                    discrete_state.get_mutable_vector(self._q_index).SetFromVector(goal)
+                return
             q, v, a = self._move_step(q, v, a, goal)
-        else:
+        elif v.any() or a.any():
             q, v, a = self._brake_step(q, v, a)
-
-        for index, value in (
-            (self._q_index, q),
-            (self._v_index, v),
-            (self._a_index, a),
-            (self._p_AT_index, p_AT),
-            (self._enabled_index, [1.0 if enabled else 0.0]),
-            (self._reachable_index, [reachable]),
-            (self._rejected_index, [rejected]),
-        ):
-            discrete_state.get_mutable_vector(index).SetFromVector(value)
+        else:
+            return  # at rest: nothing to brake
+        discrete_state.get_mutable_vector(self._q_index).SetFromVector(q)
+        discrete_state.get_mutable_vector(self._v_index).SetFromVector(v)
+        discrete_state.get_mutable_vector(self._a_index).SetFromVector(a)
 
     # ---------------------------------------------------------------- pieces
 
@@ -279,22 +299,28 @@ class JointTrajectoryGenerator(LeafSystem):
         check that themselves). Cheap checks: this runs every period."""
         p_WT = self._target_port.Eval(context)
         X_WS = self._pose_port.Eval(context)
-        R_WS = X_WS.rotation().matrix()
+        rotation = X_WS.rotation()
+        R_WS = rotation.matrix()
         p_WS = X_WS.translation()
         if not math.isfinite(p_WT.sum() + R_WS.sum() + p_WS.sum()):
             return None
-        if np.abs(R_WS.T @ R_WS - _IDENTITY).max() > _ORTHONORMAL_TOLERANCE:
+        # RᵀR = I within the tolerance (Drake's InvertAndCompose is Rᵀ R).
+        if not rotation.InvertAndCompose(rotation).IsNearlyIdentity(_ORTHONORMAL_TOLERANCE):
             return None
         return target_in_arm_frame_unchecked(R_WS, p_WS, p_WT)
 
     def _joint_goal(self, p_AT: np.ndarray, theta1: float) -> tuple[np.ndarray, bool]:
         """The IK joint target clamped into the limits, and its reachability."""
-        theta, reachable = inverse_kinematics_unchecked(
-            float(p_AT[0]), float(p_AT[1]), float(p_AT[2]), self._geometry, float(theta1)
+        x, y, z = p_AT.tolist()
+        solution, reachable = inverse_kinematics_unchecked(x, y, z, self._geometry, float(theta1))
+        # On three Python floats: cheaper than numpy here.
+        goal = tuple(
+            min(max(angle, low), high)
+            for angle, low, high in zip(
+                solution, self._q_min_floats, self._q_max_floats, strict=True
+            )
         )
-        solution = np.array(theta)
-        goal = np.clip(solution, self._q_min, self._q_max)
-        return goal, reachable and np.array_equal(goal, solution)
+        return np.array(goal), reachable and goal == solution
 
     def _trajectory(
         self, interface, q, v, a, goal=None, synchronization=Synchronization.No

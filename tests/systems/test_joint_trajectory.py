@@ -405,7 +405,7 @@ def test_two_diagrams_at_once_match_a_lone_run():
         logger.FindLog(simulator.get_context()).data()
         for (_, logger), simulator in zip(diagrams, simulators, strict=True)
     ]
-    assert logs[0].shape[1] == 321
+    assert logs[0].shape[1] == round(20.0 / PERIOD) + 1
     assert np.array_equal(logs[0], logs[1]) and np.array_equal(logs[0], logs[2])
     expected = inverse_kinematics(target_in_arm_frame(X_WS_TILTED, p_WT)).theta
     np.testing.assert_allclose(logs[0][:3, -1], expected, rtol=0, atol=1e-9)
@@ -494,3 +494,31 @@ def test_a_ruckig_synchronisation_failure_does_not_stop_the_arm():
     log = np.array(rows)
     limit_ratios(log)
     np.testing.assert_allclose(log[-1], np.concatenate([goal, np.zeros(6)]), rtol=0, atol=1e-9)
+
+
+def test_short_move_from_rest_lands_where_ruckig_lands():
+    """From rest, a goal closer than the settle distance (what dynamic
+    correction does to a held target) is reached in one period without a
+    ruckig call; the result must be ruckig's own: the goal, at rest."""
+    rng = np.random.default_rng(7)
+    generator = JointTrajectoryGenerator(CONFIG, (0.3, 0.4, 0.5))
+    settle = generator._settle_distance
+    # 2 j (T/8)³ with the default limits: 9.5e-8 rad.
+    np.testing.assert_allclose(settle, 2.0 * J_MAX * (PERIOD / 8.0) ** 3, rtol=1e-15)
+    zeros = np.zeros(3)
+    for _ in range(200):
+        q = rng.uniform([-3.0, -0.4, 0.1], [3.0, 3.0, 3.0])
+        goal = q + rng.uniform(-1.0, 1.0, 3) * settle
+        q_next, v_next, a_next = generator._move_step(q, zeros, zeros, goal)
+        np.testing.assert_array_equal(q_next, goal)
+        assert not v_next.any() and not a_next.any()
+    # Through the update itself: at rest, a target whose joint solution is
+    # 5e-8 rad away from every joint moves the arm exactly there.
+    q0 = np.array([0.3, 0.4, 0.5])
+    goal = q0 + 5e-8
+    run = Run(p_WT_for(forward_kinematics(goal)), q0=q0)
+    run.step(1)
+    solution = inverse_kinematics(run.output("p_AT")).theta
+    np.testing.assert_array_equal(run.q, solution)
+    np.testing.assert_allclose(run.q, goal, atol=1e-12)
+    assert not run.v.any() and not run.a.any()
