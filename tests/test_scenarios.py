@@ -4,10 +4,13 @@ import functools
 
 import numpy as np
 import pytest
+from pydrake.systems.primitives import LogVectorOutput
 
 from saros_drake import ConfigError, SarosConfig, list_scenarios, run_scenario
 from saros_drake.config import Criterion, Event, load_config
-from saros_drake.scenarios import SCENARIO_DIR, resolve_scenario
+from saros_drake.diagram import add_saros
+from saros_drake.scenarios import SCENARIO_DIR, execute_scenario, resolve_scenario
+from saros_drake.systems.monitors import MONITOR_DERIVED_SIGNALS
 
 EXPECTED = [f"test{i}" for i in range(1, 7)] + [f"simulation{i}" for i in range(1, 6)]
 
@@ -226,3 +229,35 @@ def test_runs_are_deterministic():
     first, second = run_scenario(config), run_scenario(config)
     for name in first.log:
         np.testing.assert_array_equal(first.log[name], second.log[name])
+
+
+def test_logged_monitor_signals_equal_its_ports_sampled_online():
+    """The scenario log records the monitor's inputs and derives the arm's
+    load, the mass properties and the end-effector signals for the whole log
+    after the run; they must equal the monitor's own output ports sampled
+    during the run by a logger of their own."""
+    config = resolve_scenario("test5")  # arm moving, control on and off
+    loggers, simulators = {}, []
+
+    def add(builder, config, meshcat):
+        saros = add_saros(builder, config, meshcat)
+        for name in MONITOR_DERIVED_SIGNALS:
+            port = saros.monitor.GetOutputPort(name)
+            loggers[name] = LogVectorOutput(port, builder, config.scenario.log_period)
+        return saros
+
+    def drive(simulator, scenario, duration):
+        simulators.append(simulator)
+        simulator.AdvanceTo(duration)
+
+    result, _ = execute_scenario(config, drive=drive, add=add)
+    context = simulators[0].get_context()
+    for name, logger in loggers.items():
+        online = logger.FindLog(context)
+        np.testing.assert_array_equal(online.sample_times(), result.log["time"])
+        logged = result.log[name].reshape(len(result.log["time"]), -1)
+        scale = np.abs(online.data()).max()
+        assert scale > 0.0, name
+        np.testing.assert_allclose(
+            logged, online.data().T, rtol=0, atol=1e-13 * scale, err_msg=name
+        )

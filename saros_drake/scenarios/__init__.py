@@ -23,7 +23,7 @@ from saros_drake.kinematics import (
     p_SA,
     rotation_from_attitude_angles,
 )
-from saros_drake.systems.monitors import MONITOR_SIGNALS
+from saros_drake.systems.monitors import MONITOR_DERIVED_SIGNALS
 from saros_drake.systems.sequencer import ScenarioSequencer
 
 SCENARIO_DIR = Path(__file__).resolve().parent
@@ -32,6 +32,8 @@ _PROGRESS_STEP = 1.0
 
 #: Logged diagram outputs: every exported vector output.
 LOGGED_OUTPUTS = tuple(name for name in OUTPUT_NAMES if name != "chaser_pose")
+#: The logger's column block with the monitor's inputs record (not a signal).
+MONITOR_RECORD = "monitor inputs record"
 SEQUENCER_OUTPUTS = {
     "satellite_control_on": "satellite_control_enable",
     "attitude_command": "attitude_command",
@@ -117,7 +119,7 @@ class ScenarioResult:
         criteria: each criterion with its measured value.
         passed: whether every criterion passed.
         switch_times: the times (s) at which a command changed.
-        wall_time: seconds the simulation took.
+        wall_time: seconds the simulation and the assembly of its log took.
         started_at, finished_at: local wall-clock time of the run's start
             and end (for the test protocol).
         error: why the simulation stopped before the scenario's end (the
@@ -175,24 +177,22 @@ def build_scenario_diagram(
     ):
         builder.Connect(sequencer.GetOutputPort(name), saros.inputs[name])
     # One logger on one multiplexed vector: a sample then costs one publish
-    # event, and the monitor's signals come from a single cached vector.
+    # event. The monitor's derived signals are logged as the record of what
+    # they are computed from, and computed for the whole log at once after
+    # the run (ChaserMonitor.derived_signals, the code its ports use).
     sources = [
-        (name, saros.outputs[name]) for name in LOGGED_OUTPUTS if name not in MONITOR_SIGNALS
+        (name, saros.outputs[name])
+        for name in LOGGED_OUTPUTS
+        if name not in MONITOR_DERIVED_SIGNALS
     ]
-    sources.append(("monitor", saros.monitor.GetOutputPort("signals")))
+    sources.append((MONITOR_RECORD, saros.monitor.GetOutputPort("inputs_record")))
     sources += [(name, sequencer.GetOutputPort(port)) for name, port in SEQUENCER_OUTPUTS.items()]
     mux = builder.AddNamedSystem("log_mux", Multiplexer([port.size() for _, port in sources]))
-    for index, (_, port) in enumerate(sources):
-        builder.Connect(port, mux.get_input_port(index))
     columns, start = {}, 0
-    for name, port in sources:
-        if name == "monitor":
-            for signal, width in MONITOR_SIGNALS.items():
-                columns[signal] = slice(start, start + width)
-                start += width
-        else:
-            columns[name] = slice(start, start + port.size())
-            start += port.size()
+    for index, (name, port) in enumerate(sources):
+        builder.Connect(port, mux.get_input_port(index))
+        columns[name] = slice(start, start + port.size())
+        start += port.size()
     logger = LogVectorOutput(mux.get_output_port(), builder, config.scenario.log_period)
     logger.set_name("log")
     return ScenarioDiagram(builder.Build(), saros, sequencer, logger, columns)
@@ -279,12 +279,14 @@ def execute_scenario(
         error = f"simulation stopped at t = {context.get_time():.6g} s: {error}"
     if meshcat is not None:
         meshcat.StopRecording()
+    # The log is part of the run's cost: its monitor signals are derived
+    # from the recorded inputs here.
+    log = _collect_log(scenario, context)
+    _add_limit_ratios(log, config)
+    _add_reach(log)
     wall_time = time.perf_counter() - start
     finished_at = datetime.datetime.now().astimezone()
 
-    log = _collect_log((scenario.logger, scenario.columns), context)
-    _add_limit_ratios(log, config)
-    _add_reach(log)
     criteria = [
         evaluate_criterion(criterion, log, duration) for criterion in config.scenario.criteria
     ]
@@ -340,13 +342,18 @@ def run_scenario(
     return result
 
 
-def _collect_log(loggers, root_context) -> dict[str, np.ndarray]:
-    logger, columns = loggers
-    data = logger.FindLog(root_context)
+def _collect_log(scenario: ScenarioDiagram, root_context) -> dict[str, np.ndarray]:
+    data = scenario.logger.FindLog(root_context)
     samples = data.data().T
     log = {"time": data.sample_times().copy()}
-    for name, rows in columns.items():
-        log[name] = samples[:, rows].copy()
+    for name, rows in scenario.columns.items():
+        if name != MONITOR_RECORD:
+            log[name] = samples[:, rows].copy()
+    derived = scenario.saros.monitor.derived_signals(samples[:, scenario.columns[MONITOR_RECORD]])
+    start = 0
+    for name, width in MONITOR_DERIVED_SIGNALS.items():
+        log[name] = derived[:, start : start + width]
+        start += width
     for scalar in ("distance_error", "target_reachable", "satellite_control_on", "robot_on"):
         log[scalar] = log[scalar][:, 0]
     return log

@@ -9,10 +9,14 @@ from pydrake.systems.framework import LeafSystem, ValueProducer
 from saros_drake.kinematics import attitude_angles_unchecked
 from saros_drake.model import ChaserHandles
 
-#: The vector outputs: name -> size, in the order of the cached signal vector.
-MONITOR_SIGNALS = {
+#: What the controllers sample every period: name -> size.
+SATELLITE_SIGNALS = {
     "attitude_angles": 3,
     "satellite_angular_velocity": 3,
+}
+#: What the plots and criteria need besides, in the column order of
+#: :meth:`ChaserMonitor.derived_signals`: name -> size.
+MONITOR_DERIVED_SIGNALS = {
     "robot_force_on_satellite": 3,
     "robot_torque_on_satellite": 3,
     "ensemble_com_W": 3,
@@ -20,8 +24,8 @@ MONITOR_SIGNALS = {
     "end_effector_position_W": 3,
     "distance_error": 1,
 }
-# The first two signals (attitude angles, rate) are what controllers sample.
-_SATELLITE_STATE_SIZE = 6
+#: Every vector output of the monitor's signals: name -> size.
+MONITOR_SIGNALS = {**SATELLITE_SIGNALS, **MONITOR_DERIVED_SIGNALS}
 
 
 class ChaserMonitor(LeafSystem):
@@ -50,9 +54,17 @@ class ChaserMonitor(LeafSystem):
             expressed in S, row-major 3×3 (kg·m²).
         end_effector_position_W: vector(3), p_WE (m).
         distance_error: vector(1), |p_WE - p_WT| (m).
+        inputs_record: vector(:attr:`record_size`), what the signals after
+            the first two are computed from, flattened: X_WB as 3×4 [R | p]
+            row-major for each of the chaser's bodies (in ``chaser.bodies``
+            order), the joint-1 reaction F_L0Jc_Jc as (torque, force), and
+            p_WT. A logger records this (one Python call, no arithmetic) and
+            :meth:`derived_signals` turns a whole log of it into the signals
+            at once, with the same code the ports use.
 
-    No state. All vector outputs come from one cache entry computed once per
-    change of the inputs, and only when someone asks (the logger, a
+    No state. The outputs come from three cache entries (the satellite's
+    attitude and rate; the record; the derived signals), each computed once
+    per change of what it depends on and only when someone asks (a logger, a
     controller's sample), never at integrator stages.
     """
 
@@ -63,17 +75,29 @@ class ChaserMonitor(LeafSystem):
         self._satellite = int(chaser.satellite.index())
         inertias = [body.default_spatial_inertia() for body in chaser.bodies]
         self._masses = np.array([M.get_mass() for M in inertias])
-        self._total_mass = float(self._masses.sum())
-        self._p_BBcm = np.array([M.get_com() for M in inertias])
-        self._I_Bcm_B = np.array(
-            [M.Shift(M.get_com()).CalcRotationalInertia().CopyToFullMatrix3() for M in inertias]
-        )
+        self._mass_fractions = self._masses / self._masses.sum()
+        # Body CoMs in homogeneous form [p_BBcm; 1], for X_WB (3×4) @ it.
+        self._p_BBcm_h = np.array([[*M.get_com(), 1.0] for M in inertias])[:, :, None]
+        # Each body's inertia about its CoM as V_b diag(λ_b) V_bᵀ (principal
+        # axes), so that the rotated inertias of all bodies add up in one
+        # matrix product: Σ_b (R V_b) λ_b (R V_b)ᵀ.
+        principal = [
+            np.linalg.eigh(M.Shift(M.get_com()).CalcRotationalInertia().CopyToFullMatrix3())
+            for M in inertias
+        ]
+        self._principal_moments = np.array([moments for moments, _ in principal]).reshape(-1)
+        self._principal_axes_B = np.array([axes for _, axes in principal])
         joint1 = chaser.joints[0]
         self._joint1 = int(joint1.index())
-        self._link0 = int(joint1.child_body().index())
-        self._X_L0Jc = joint1.frame_on_child().GetFixedPoseInBodyFrame()
-        self._link2 = int(chaser.end_effector.body().index())
-        self._p_L2E = chaser.end_effector.GetFixedPoseInBodyFrame().translation()
+        X_L0Jc = joint1.frame_on_child().GetFixedPoseInBodyFrame()
+        self._R_L0Jc = X_L0Jc.rotation().matrix()
+        self._p_L0Jc = X_L0Jc.translation()
+        self._p_L2E_h = np.append(chaser.end_effector.GetFixedPoseInBodyFrame().translation(), 1.0)
+        # Rows of the satellite, link0 and link2 among self._bodies.
+        self._satellite_row = self._bodies.index(self._satellite)
+        self._link0_row = self._bodies.index(int(joint1.child_body().index()))
+        self._link2_row = self._bodies.index(int(chaser.end_effector.body().index()))
+        self._poses_size = 12 * len(self._bodies)
 
         self.body_poses_input = self.DeclareAbstractInputPort(
             "body_poses", plant.get_body_poses_output_port().Allocate()
@@ -86,28 +110,46 @@ class ChaserMonitor(LeafSystem):
         )
         self.target_input = self.DeclareVectorInputPort("target_position_W", 3)
 
-        # Two cache entries: what the controllers sample every period (the
-        # satellite's attitude and rate, cheap) and what only the logger
-        # asks for (the arm's load needs the plant's forward dynamics).
+        def ticket(port):
+            return self.input_port_ticket(port.get_index())
+
+        # The satellite's attitude and rate, what the controllers sample
+        # every period, apart from what only a logger asks for (the arm's
+        # load needs the plant's forward dynamics).
         self._satellite_state = self.DeclareCacheEntry(
             "satellite attitude angles and rate",
             ValueProducer(
-                allocate=lambda: AbstractValue.Make(np.zeros(_SATELLITE_STATE_SIZE)),
+                allocate=lambda: AbstractValue.Make(np.zeros(6)),
                 calc=self._calc_satellite_state,
             ),
             prerequisites_of_calc={
-                self.input_port_ticket(self.body_poses_input.get_index()),
-                self.input_port_ticket(self.body_spatial_velocities_input.get_index()),
+                ticket(self.body_poses_input),
+                ticket(self.body_spatial_velocities_input),
             },
         )
-        self._signals = self.DeclareCacheEntry(
-            "monitored signals",
+        self._record = self.DeclareCacheEntry(
+            "record of the inputs the derived signals need",
+            ValueProducer(
+                allocate=lambda: AbstractValue.Make(np.zeros(self.record_size)),
+                calc=self._calc_record,
+            ),
+            prerequisites_of_calc={
+                ticket(self.body_poses_input),
+                ticket(self.reaction_forces_input),
+                ticket(self.target_input),
+            },
+        )
+        self._derived = self.DeclareCacheEntry(
+            "derived signals",
             ValueProducer(
                 allocate=lambda: AbstractValue.Make(
-                    np.zeros(sum(MONITOR_SIGNALS.values()) - _SATELLITE_STATE_SIZE)
+                    np.zeros(sum(MONITOR_DERIVED_SIGNALS.values()))
                 ),
-                calc=self._calc_signals,
+                calc=lambda context, value: value.set_value(
+                    self.derived_signals(self._record.Eval(context)[None, :])[0]
+                ),
             ),
+            prerequisites_of_calc={self._record.ticket()},
         )
         self.DeclareAbstractOutputPort(
             "chaser_pose",
@@ -115,91 +157,94 @@ class ChaserMonitor(LeafSystem):
             lambda context, output: output.set_value(
                 self.body_poses_input.Eval(context)[self._satellite]
             ),
-            prerequisites_of_calc={self.input_port_ticket(self.body_poses_input.get_index())},
+            prerequisites_of_calc={ticket(self.body_poses_input)},
         )
-        start = 0
-        for name, width in MONITOR_SIGNALS.items():
-            if start < _SATELLITE_STATE_SIZE:
-                entry, rows = self._satellite_state, slice(start, start + width)
-            else:
-                offset = start - _SATELLITE_STATE_SIZE
-                entry, rows = self._signals, slice(offset, offset + width)
-            self.DeclareVectorOutputPort(
-                name,
-                width,
-                lambda context, output, entry=entry, rows=rows: output.SetFromVector(
-                    entry.Eval(context)[rows]
-                ),
-                prerequisites_of_calc={entry.ticket()},
-            )
-            start += width
-        #: Every signal above in one vector (for a single logger), in the
-        #: order of MONITOR_SIGNALS.
+        for entry, signals in (
+            (self._satellite_state, SATELLITE_SIGNALS),
+            (self._derived, MONITOR_DERIVED_SIGNALS),
+        ):
+            start = 0
+            for name, width in signals.items():
+                self.DeclareVectorOutputPort(
+                    name,
+                    width,
+                    lambda context, output, entry=entry, rows=slice(start, start + width): (
+                        output.SetFromVector(entry.Eval(context)[rows])
+                    ),
+                    prerequisites_of_calc={entry.ticket()},
+                )
+                start += width
         self.DeclareVectorOutputPort(
-            "signals",
-            start,
-            lambda context, output: output.SetFromVector(
-                np.concatenate([self._satellite_state.Eval(context), self._signals.Eval(context)])
-            ),
-            prerequisites_of_calc={self._satellite_state.ticket(), self._signals.ticket()},
+            "inputs_record",
+            self.record_size,
+            lambda context, output: output.SetFromVector(self._record.Eval(context)),
+            prerequisites_of_calc={self._record.ticket()},
         )
+
+    @property
+    def record_size(self) -> int:
+        """The size of ``inputs_record``: 12 per body, 6, 3."""
+        return self._poses_size + 9
 
     def _calc_satellite_state(self, context, value):
         R_WS = self.body_poses_input.Eval(context)[self._satellite].rotation().matrix()
         w_WS_W = self.body_spatial_velocities_input.Eval(context)[self._satellite].rotational()
         value.set_value(np.concatenate([attitude_angles_unchecked(R_WS), R_WS.T @ w_WS_W]))
 
-    def _calc_signals(self, context, value):
-        """The logged signals after the first six (attitude, rate)."""
+    def _calc_record(self, context, value):
         poses = self.body_poses_input.Eval(context)
-        X_WS = poses[self._satellite]
-        R_WS = X_WS.rotation().matrix()
-        p_WS = X_WS.translation()
+        F_L0Jc_Jc = self.reaction_forces_input.Eval(context)[self._joint1]
+        value.set_value(
+            np.concatenate(
+                [
+                    np.array([poses[i].GetAsMatrix34() for i in self._bodies]).reshape(-1),
+                    F_L0Jc_Jc.rotational(),
+                    F_L0Jc_Jc.translational(),
+                    self.target_input.Eval(context),
+                ]
+            )
+        )
+
+    def derived_signals(self, records: np.ndarray) -> np.ndarray:
+        """The signals after the first two, one row per row of ``records``
+        (N × record_size, rows of ``inputs_record``): N × 22 columns in the
+        order of :data:`MONITOR_DERIVED_SIGNALS`. Vectorised over the rows: the ports
+        call it with one row, a log's post-processing with all of them."""
+        count = len(records)
+        X_WB = records[:, : self._poses_size].reshape(count, -1, 3, 4)
+        tau_Jc, f_Jc = records[:, self._poses_size : -6], records[:, -6:-3]
+        p_WT = records[:, -3:]
+        R_WS = X_WB[:, self._satellite_row, :, :3]
+        p_WS = X_WB[:, self._satellite_row, :, 3]
+        R_SW = R_WS.transpose(0, 2, 1)
 
         # The arm's load on the satellite. Drake gives the reaction on the
         # child link0 at Jc (= A, the joint1 origin); the satellite feels the
         # opposite at the same point (Newton's third law).
-        F_L0Jc_Jc = self.reaction_forces_input.Eval(context)[self._joint1]
-        X_WJc = poses[self._link0] @ self._X_L0Jc
-        R_SJc = R_WS.T @ X_WJc.rotation().matrix()
-        f_S = -(R_SJc @ F_L0Jc_Jc.translational())
-        tau_Jc_S = -(R_SJc @ F_L0Jc_Jc.rotational())
-        r = R_WS.T @ (X_WJc.translation() - p_WS)  # p_SJc_S
-        tau_S = tau_Jc_S + np.array(
-            [
-                r[1] * f_S[2] - r[2] * f_S[1],
-                r[2] * f_S[0] - r[0] * f_S[2],
-                r[0] * f_S[1] - r[1] * f_S[0],
-            ]
-        )
+        X_WL0 = X_WB[:, self._link0_row]
+        R_SL0 = R_SW @ X_WL0[:, :, :3]
+        R_SJc = R_SL0 @ self._R_L0Jc
+        f_S = -(R_SJc @ f_Jc[:, :, None])[:, :, 0]
+        tau_Jc_S = -(R_SJc @ tau_Jc[:, :, None])[:, :, 0]
+        p_SJc_S = (R_SW @ (X_WL0[:, :, 3] - p_WS)[:, :, None])[:, :, 0] + R_SL0 @ self._p_L0Jc
+        tau_S = tau_Jc_S + np.cross(p_SJc_S, f_S)
 
-        # Ensemble CoM in W and inertia about it in S (Eq. 2.15 per body).
-        R_WB = np.array([poses[i].rotation().matrix() for i in self._bodies])
-        p_WBo = np.array([poses[i].translation() for i in self._bodies])
-        p_WBcm = p_WBo + (R_WB @ self._p_BBcm[:, :, None])[:, :, 0]
-        p_WCcm = self._masses @ p_WBcm / self._total_mass
-        R_SB = R_WS.T @ R_WB
-        d_S = (p_WBcm - p_WCcm) @ R_WS  # rows: R_WSᵀ (p_WBcm - p_WCcm)
-        rotated = R_SB @ self._I_Bcm_B @ R_SB.transpose(0, 2, 1)
-        d2 = (d_S * d_S).sum(axis=1)
-        steiner = self._masses[:, None, None] * (
-            d2[:, None, None] * np.eye(3) - d_S[:, :, None] * d_S[:, None, :]
-        )
-        inertia_S = (rotated + steiner).sum(axis=0)
+        # Ensemble CoM in W and inertia about it in S (Eq. 2.15 per body):
+        # I_C = Σ_b R_SB I_b R_SBᵀ + Σ_b m_b (|d_b|² E - d_b d_bᵀ), d_b the
+        # body CoM from the ensemble CoM, in S.
+        p_WBcm = (X_WB @ self._p_BBcm_h)[:, :, :, 0]
+        p_WCcm = self._mass_fractions @ p_WBcm
+        d_S = (p_WBcm - p_WCcm[:, None, :]) @ R_WS  # rows: R_WSᵀ (p_WBcm - p_WCcm)
+        # Principal axes of every body in S, side by side: count × 3 × 3B.
+        axes_S = R_SW[:, None] @ X_WB[:, :, :, :3] @ self._principal_axes_B
+        axes_S = axes_S.transpose(0, 2, 1, 3).reshape(count, 3, -1)
+        inertia_S = (axes_S * self._principal_moments) @ axes_S.transpose(0, 2, 1)
+        weighted = d_S * self._masses[:, None]
+        inertia_S -= weighted.transpose(0, 2, 1) @ d_S
+        inertia_S += (weighted * d_S).sum(axis=(1, 2))[:, None, None] * np.eye(3)
 
-        p_WE = poses[self._link2] @ self._p_L2E
-        p_WT = self.target_input.Eval(context)
-        distance = np.sqrt(((p_WE - p_WT) ** 2).sum())
-
-        value.set_value(
-            np.concatenate(
-                [
-                    f_S,
-                    tau_S,
-                    p_WCcm,
-                    inertia_S.reshape(9),
-                    p_WE,
-                    [distance],
-                ]
-            )
+        p_WE = X_WB[:, self._link2_row] @ self._p_L2E_h
+        distance = np.sqrt(((p_WE - p_WT) ** 2).sum(axis=1))
+        return np.concatenate(
+            [f_S, tau_S, p_WCcm, inertia_S.reshape(count, 9), p_WE, distance[:, None]], axis=1
         )
