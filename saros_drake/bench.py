@@ -9,14 +9,12 @@ from saros_drake.scenarios import list_scenarios, resolve_scenario, run_scenario
 from saros_drake.systems.attitude_pid import AttitudePid
 from saros_drake.systems.joint_trajectory import JointTrajectoryGenerator
 from saros_drake.systems.monitors import ChaserMonitor
-from saros_drake.systems.sequencer import ScenarioSequencer
 
 # The Python callbacks of the diagram's systems, by label.
 _CALLBACKS = {
-    "attitude PID": (AttitudePid, ("_update", "_calc_spatial_force", "_calc_torque_S")),
+    "attitude PID": (AttitudePid, ("_update", "_calc_spatial_force")),
     "ruckig trajectory": (JointTrajectoryGenerator, ("_update", "_calc_desired_state")),
-    "monitors": (ChaserMonitor, ("_calc_signals", "_calc_satellite_state")),
-    "sequencer": (ScenarioSequencer, ("_row",)),
+    "monitors": (ChaserMonitor, ("_calc_satellite_state", "_calc_record", "derived_signals")),
 }
 
 
@@ -57,20 +55,29 @@ def _timed_callbacks():
             setattr(cls, name, original)
 
 
-def bench_scenarios(names: list[str] | None = None, *, profile: bool = True) -> list[dict]:
+def bench_scenarios(
+    names: list[str] | None = None, *, profile: bool = True, repeats: int = 3
+) -> list[dict]:
     """Runs each scenario (batch, no visualization) and prints its speed.
 
-    Returns one dict per scenario: name, simulated (s), wall (s), speed
-    (simulated s per wall s), com_drift (m), and with ``profile`` the share
-    of wall time of each Python system and of the rest (plant, integrator,
-    Drake's C++ systems) in a second, instrumented run.
+    The speed is that of the fastest of ``repeats`` identical runs: on a
+    shared machine other work only ever slows a run down, so the fastest is
+    the one closest to what the code itself costs.
+
+    Returns one dict per scenario: name, simulated (s), wall (s, the fastest
+    run), speed (simulated s per wall s), com_drift (m), and with ``profile``
+    the share of wall time of each Python system and of the rest (plant,
+    integrator, Drake's C++ systems) in one more, instrumented run.
     """
+    if isinstance(repeats, bool) or not isinstance(repeats, int) or repeats < 1:
+        raise ValueError(f"repeats must be a whole number >= 1, got {repeats!r}")
     rows = []
     names = names or list_scenarios()
     print(f"{'scenario':<12} {'simulated':>10} {'wall':>8} {'speed':>8}  CoM drift")
     for name in names:
         config = resolve_scenario(name)
-        result = run_scenario(config)
+        results = [run_scenario(config) for _ in range(repeats)]
+        result = min(results, key=lambda run: run.wall_time)
         com = result.log["ensemble_com_W"]
         drift = float(((com - com[0]) ** 2).sum(axis=1).max() ** 0.5)
         row = {
@@ -81,7 +88,7 @@ def bench_scenarios(names: list[str] | None = None, *, profile: bool = True) -> 
             "com_drift": drift,
         }
         print(
-            f"{name:<12} {row['simulated']:9g}s {row['wall']:7.2f}s {row['speed']:7.0f}x  "
+            f"{name:<12} {row['simulated']:9g}s {row['wall']:7.3f}s {row['speed']:7.0f}x  "
             f"{drift:.1e} m"
         )
         if profile:

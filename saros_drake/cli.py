@@ -194,8 +194,8 @@ def _bench(args) -> int:
         bench_hil(args.duration)
         return EXIT_OK
     try:
-        bench_scenarios(args.scenarios or None, profile=not args.no_profile)
-    except ConfigError as error:
+        bench_scenarios(args.scenarios or None, profile=not args.no_profile, repeats=args.repeats)
+    except (ConfigError, ValueError) as error:
         print(f"saros bench: error: {error}", file=sys.stderr)
         return EXIT_BAD_INPUT
     return EXIT_OK
@@ -316,6 +316,13 @@ def build_parser() -> argparse.ArgumentParser:
         default=60.0,
         metavar="S",
         help="length of each 'bench hil' run (default 60 s)",
+    )
+    bench.add_argument(
+        "--repeats",
+        type=int,
+        default=3,
+        metavar="N",
+        help="runs per scenario; the speed is that of the fastest (default 3)",
     )
     bench.add_argument(
         "--no-profile", action="store_true", help="skip the per-system time breakdown"

@@ -4,7 +4,7 @@ Every field carries its unit. Lists are per axis (x, y, z of S) or per joint
 (joint1, joint2, joint3). Builders read a config and never write into it.
 Load with :func:`load_config` (a scenario file) or build one in code.
 
-Periods are chosen exact in binary (1/16 s rather than 0.06 s) so that the
+Periods are chosen exact in binary (1/8 s rather than 0.1 s) so that the
 event schedules of the controllers and the logger never drift apart.
 """
 
@@ -36,16 +36,22 @@ class AttitudeControlConfig:
     and kd 280 put a well-damped pair of poles near 0.3 rad/s; ki is kept at
     0.1 because with integral action the time integral of the error over a
     step response is zero, so the area the PD part builds up comes back as
-    overshoot through a slow pole: ki = 1 gives 11 % overshoot and 92 s settling, ki = 0.1 gives
-    1.4 % and 16 s (2 % band) for a 10° step, peak torque 7.9 N·m. With
-    the integral confined to errors within ``integral_band`` (0.5°) the
-    10/-5/15° maneuver overshoots 0.4 % and, reached while the arm moves,
-    ends within 1e-4 rad of its command 60 s later (without the band the
-    integral wound up during the reach leaves 3e-3 rad for minutes).
+    overshoot through a slow pole: ki = 1 gives 11 % overshoot and 92 s
+    settling, ki = 0.1 gives 1.4 % and 16 s (2 % band) for a 10° step, peak
+    torque 7.9 N·m (0.05 % and 17 s with the band below). With the
+    integral confined to errors within ``integral_band`` (0.5°) the
+    10/-5/15° maneuver overshoots 0.4 % and,
+    reached while the arm moves, ends within 1e-4 rad of its command 60 s
+    later (without the band the integral wound up during the reach leaves
+    3e-3 rad for minutes).
+
+    The 8 Hz sample rate is an AOCS rate of flight computers (typically
+    1-10 Hz): the loop's bandwidth (≈ 0.3 rad/s) is 170 times below the
+    sampling rate, and the torque hold delays it by T/2 = 62.5 ms.
     """
 
     #: Sample period of the controller (s).
-    period: float = 1.0 / 16.0
+    period: float = 1.0 / 8.0
     #: Proportional gain per axis of S (N·m/rad).
     kp: list[float] = field(default_factory=lambda: [45.0, 45.0, 45.0])
     #: Integral gain per axis (N·m/(rad·s)).
@@ -63,10 +69,16 @@ class AttitudeControlConfig:
 
 @dataclass
 class JointTrajectoryConfig:
-    """The ruckig joint trajectory generator and the joint position limits."""
+    """The ruckig joint trajectory generator and the joint position limits.
+
+    It runs on the flight computer with the attitude controller, at the same
+    8 Hz; the joint servo that follows it is continuous (the drive
+    electronics). At the default limits a period moves a joint by at most
+    12.5 mrad, and ruckig keeps the reference's jerk within its limit.
+    """
 
     #: Sample period of the generator (s).
-    period: float = 1.0 / 16.0
+    period: float = 1.0 / 8.0
     #: Per-joint velocity limit (rad/s).
     max_velocity: list[float] = field(default_factory=lambda: [0.1, 0.1, 0.1])
     #: Per-joint acceleration limit (rad/s²).
@@ -88,17 +100,23 @@ class JointServoConfig:
     """The joint servo: a continuous PID per joint (Drake's C++ PidController)
     tracking the desired joint state, its torque clipped to ``torque_limit``."""
 
-    # Gains scale with the inertia each joint drives with the arm stretched
-    # (about 60, 53 and 6.7 kg·m²): ω ≈ 2 rad/s, ζ ≈ 1 on every joint. A
-    # stiffer servo tracks no better (ruckig's references are smooth) but
-    # makes the continuous integrator take several times more steps.
+    # The gains follow the inertia each joint drives on the *free-floating*
+    # chaser, 1/(M⁻¹)_jj: 44.6, 11.1 and 1.46 kg·m² with the arm stretched.
+    # The fixed-base values (60, 53, 6.7) overstate the last two joints,
+    # because the satellite and the other links give way, so the former
+    # kd = 30 on the elbow put a pole at -36 s⁻¹ there (-25 s⁻¹ now) that
+    # the error-controlled integrator had to follow (1.2-1.3 times the
+    # steps).
+    # kp holds the arm within 0.3° while the satellite slews (Test 2: 4.0
+    # mrad at most), kd gives the coupled closed loop ζ ≥ 0.73 over the
+    # whole joint range, ki = kp / 10 removes the last offset.
 
     #: Proportional gain per joint (N·m/rad).
-    kp: list[float] = field(default_factory=lambda: [240.0, 210.0, 30.0])
+    kp: list[float] = field(default_factory=lambda: [180.0, 100.0, 20.0])
     #: Integral gain per joint (N·m/(rad·s)).
-    ki: list[float] = field(default_factory=lambda: [24.0, 21.0, 3.0])
+    ki: list[float] = field(default_factory=lambda: [18.0, 10.0, 2.0])
     #: Derivative gain per joint (N·m·s/rad).
-    kd: list[float] = field(default_factory=lambda: [240.0, 210.0, 30.0])
+    kd: list[float] = field(default_factory=lambda: [240.0, 150.0, 20.0])
     #: Torque limit per joint (N·m).
     torque_limit: list[float] = field(default_factory=lambda: [100.0, 100.0, 100.0])
 
@@ -113,9 +131,11 @@ class PlantConfig:
     #: Integration scheme for a continuous plant (Drake SimulatorConfig name).
     integration_scheme: str = "runge_kutta3"
     #: Largest integrator step (s); the controllers' periods bound it anyway.
-    max_step_size: float = 1.0 / 16.0
-    #: Integrator accuracy (relative) for error-controlled schemes.
-    accuracy: float = 1e-6
+    max_step_size: float = 1.0 / 8.0
+    #: Integrator accuracy (relative) for error-controlled schemes. 1e-5
+    #: keeps the ensemble CoM fixed to 1e-7 m over Simulation 5 (1e-6: 2e-8
+    #: m, for 1.5 times the steps).
+    accuracy: float = 1e-5
 
 
 @dataclass

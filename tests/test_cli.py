@@ -139,6 +139,7 @@ def test_failing_criterion_exits_1_and_the_protocol_says_so(tmp_path):
         (["run", "--realtime-rate", "-1"], "--realtime-rate"),
         (["run", "--bogus"], "unrecognized arguments: --bogus"),
         (["frobnicate"], "frobnicate"),
+        (["bench", "test1", "--repeats", "0"], "repeats must be a whole number >= 1, got 0"),
     ],
 )
 def test_bad_input_exits_2_with_one_line(argv, fragment, capsys):
@@ -157,6 +158,32 @@ def test_malformed_file_exits_2(tmp_path, capsys):
     assert main(["run", str(path), "--out", str(tmp_path / "out")]) == 2
     err = capsys.readouterr().err
     assert "broken.yaml" in err and "scenario.duration" in err and "-3" in err
+
+
+def test_bench_prints_speed_of_the_fastest_run(capsys):
+    assert main(["bench", "test1", "--repeats", "2", "--no-profile"]) == 0
+    line = capsys.readouterr().out.splitlines()[1]
+    name, simulated, wall, speed, drift, unit = line.split()
+    assert (name, simulated, unit) == ("test1", "20s", "m")
+    # Everything is off in Test 1: nothing moves the ensemble CoM at all.
+    assert float(drift) == 0.0
+    assert float(speed.rstrip("x")) == pytest.approx(20.0 / float(wall.rstrip("s")), rel=0.05)
+
+
+def test_bench_breakdown_accounts_for_the_whole_run():
+    from saros_drake.bench import bench_scenarios
+
+    (row,) = bench_scenarios(["test5"], repeats=1)
+    shares = row["shares"]
+    # Every Python system did some of the work, and together less than the
+    # whole run (the rest is the plant, the integrator, Drake's C++).
+    assert set(shares) == {
+        "attitude PID",
+        "ruckig trajectory",
+        "monitors",
+        "plant + integrator + C++",
+    }
+    assert all(0.0 < share < 1.0 for share in shares.values()), shares
 
 
 def test_list_shows_every_scenario_with_duration(capsys):
