@@ -595,13 +595,21 @@ def test_fault_delay(tmp_path):
     delay = 0.05  # s: ten periods at 200 Hz
     stats, decoded = _fault_run(tmp_path, "--delay", f"5:{delay}")
     produced = _check_accounting(stats, decoded)
-    late = [(t, m) for t, m, _ in decoded if t - m.send_time >= delay]
-    prompt = [(t, m) for t, m, _ in decoded if t - m.send_time < delay]
+    # Every fifth target state is held back; the rest go out on their tick.
+    late = [(t, m) for t, m, _ in decoded if (m.sequence + 1) % 5 == 0]
+    prompt = [t - m.send_time for t, m, _ in decoded if (m.sequence + 1) % 5]
     assert int(stats["faults_delay"]) == len(late)
     assert len(late) + int(stats["held_at_stop"]) == produced // 5
     assert [m.sequence for _, m in late] == _every(5, produced)[: len(late)]
-    assert all(t - m.send_time < delay + 0.02 for t, m in late)
-    assert all((m.sequence + 1) % 5 for _, m in prompt)
+    # Held for the delay (never less), then sent within the emulator's next
+    # ticks (5 ms at 200 Hz): the typical one. A stall of this shared VM
+    # (29-52 ms seen with nothing else running) can hold up a single
+    # datagram further, so the largest is only bounded loosely.
+    lateness = np.array([t - m.send_time - delay for t, m in late])
+    assert lateness.min() >= 0.0, lateness
+    assert np.median(lateness) < 0.01, lateness
+    assert lateness.max() < 0.25, lateness
+    assert np.median(prompt) < 0.01
     sequences = [m.sequence for _, m, _ in decoded]
     newest, out_of_order = -1, 0
     for s in sequences:
@@ -626,17 +634,20 @@ def test_silent_window(tmp_path):
     assert [m.sequence for m in messages] == list(range(len(messages)))  # silence, no gap
     start = float(stats["start_time"])
     t = np.array([m.send_time for m in messages]) - start
-    # A tick just before the window may be sent a little late (tolerance 10 ms).
-    assert not np.any((t >= silent_after + 0.01) & (t < silent_after + silent_for))
-    assert np.any(t < silent_after) and np.any(t >= silent_after + silent_for)
     missed = int(stats["missed_ticks"])  # 0 unless the host stalls for a period
+    # A tick just before the window may be sent a little late: 10 ms, and a
+    # period more for every tick a stall of the emulator's host cost it.
+    late = 0.01 + missed / FAULT_RATE
+    assert not np.any((t >= silent_after + late) & (t < silent_after + silent_for))
+    assert np.any(t < silent_after) and np.any(t >= silent_after + silent_for)
     assert abs(int(stats["faults_silent"]) - silent_for * FAULT_RATE) <= 1 + missed
     assert len(messages) == int(stats["target_states"])
     ticks = int(stats["target_states"]) + int(stats["faults_silent"]) + missed
     assert abs(ticks - 0.8 * FAULT_RATE) <= 1
-    arrival = np.array([a for a, _, _ in decoded])
-    gap = np.diff(arrival).max()
-    assert silent_for - 1 / FAULT_RATE <= gap <= silent_for + 2 / FAULT_RATE + 0.01
+    # The silence in the emulator's own send times (a stall of this test's
+    # process would only bunch the arrival times).
+    gap = np.diff(t).max()
+    assert silent_for - 1 / FAULT_RATE <= gap <= silent_for + 2 / FAULT_RATE + late
 
 
 def test_sigterm_stops_cleanly(tmp_path):
