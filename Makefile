@@ -45,8 +45,8 @@ notebook: $(STAMP)
 	$(VENV)/bin/jupyter lab notebooks/ --ip=127.0.0.1 --no-browser
 
 lint: $(STAMP)
-	$(VENV)/bin/ruff check saros_drake tests
-	$(VENV)/bin/ruff format --check saros_drake tests
+	$(VENV)/bin/ruff check saros_drake tests notebooks
+	$(VENV)/bin/ruff format --check saros_drake tests notebooks
 
 clean:
 	rm -rf .venv .venv-* build dist *.egg-info .pytest_cache

@@ -20,6 +20,9 @@ def _ruff() -> list[str]:
 @pytest.mark.parametrize("command", [["check"], ["format", "--check"]])
 def test_ruff(command):
     run = subprocess.run(
-        [*_ruff(), *command, "saros_drake", "tests"], cwd=ROOT, capture_output=True, text=True
+        [*_ruff(), *command, "saros_drake", "tests", "notebooks"],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
     )
     assert run.returncode == 0, run.stdout + run.stderr
