@@ -40,10 +40,9 @@ class AttitudeControlConfig:
     settling, ki = 0.1 gives 1.4 % and 16 s (2 % band) for a 10° step, peak
     torque 7.9 N·m (0.05 % and 17 s with the band below). With the
     integral confined to errors within ``integral_band`` (0.5°) the
-    10/-5/15° maneuver overshoots 0.4 % and,
-    reached while the arm moves, ends within 1e-4 rad of its command 60 s
-    later (without the band the integral wound up during the reach leaves
-    3e-3 rad for minutes).
+    10/-5/15° maneuver overshoots 0.4 % and, reached while the arm moves,
+    ends within 1e-4 rad of its command 60 s later (without the band the
+    integral wound up during the reach leaves 3e-3 rad for minutes).
 
     The 8 Hz sample rate is an AOCS rate of flight computers (typically
     1-10 Hz): the loop's bandwidth (≈ 0.3 rad/s) is 170 times below the
@@ -106,10 +105,9 @@ class JointServoConfig:
     # because the satellite and the other links give way, so the former
     # kd = 30 on the elbow put a pole at -36 s⁻¹ there (-25 s⁻¹ now) that
     # the error-controlled integrator had to follow (1.2-1.3 times the
-    # steps).
-    # kp holds the arm within 0.3° while the satellite slews (Test 2: 4.0
-    # mrad at most), kd gives the coupled closed loop ζ ≥ 0.73 over the
-    # whole joint range, ki = kp / 10 removes the last offset.
+    # steps). kp holds the arm within 0.3° while the satellite slews (Test
+    # 2: 4.0 mrad at most), kd gives the coupled closed loop ζ ≥ 0.73 over
+    # the whole joint range, ki = kp / 10 removes the last offset.
 
     #: Proportional gain per joint (N·m/rad).
     kp: list[float] = field(default_factory=lambda: [180.0, 100.0, 20.0])
