@@ -12,7 +12,7 @@ from saros_drake.systems.monitors import ChaserMonitor
 
 # The Python callbacks of the diagram's systems, by label.
 _CALLBACKS = {
-    "attitude PID": (AttitudePid, ("_update", "_calc_spatial_force")),
+    "attitude PID": (AttitudePid, ("_update",)),
     "ruckig trajectory": (JointTrajectoryGenerator, ("_update", "_calc_desired_state")),
     "monitors": (ChaserMonitor, ("_calc_satellite_state", "_calc_record", "derived_signals")),
 }
@@ -105,14 +105,6 @@ def bench_scenarios(
     return rows
 
 
-def _free_port() -> int:
-    import socket
-
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
-        probe.bind(("127.0.0.1", 0))
-        return probe.getsockname()[1]
-
-
 @contextlib.contextmanager
 def _busy_core(enabled: bool):
     """A second process spinning on one core while the benchmark runs."""
@@ -134,9 +126,9 @@ def _bare_loop(duration: float, rate: float):
     """The same pacing with nothing to simulate: a 152-byte datagram to a
     socket nobody reads, for comparison with the full HIL loop."""
     from saros_drake.hil.realtime import DeadlineMonitor, run_paced
-    from saros_drake.hil.sockets import UdpSender
+    from saros_drake.hil.sockets import UdpSender, free_udp_port
 
-    sender = UdpSender(("127.0.0.1", _free_port()))
+    sender = UdpSender(("127.0.0.1", free_udp_port()))
     payload = bytes(152)
     monitor = DeadlineMonitor(1.0 / rate, 1.0 / rate, "warn", 1)
     try:
@@ -159,6 +151,7 @@ def bench_hil(duration: float = 60.0) -> list[dict]:
     import sys
 
     from saros_drake.hil.run import run_hil
+    from saros_drake.hil.sockets import free_udp_port
 
     rows = []
     print(f"{'run':<34} {'RTF':>7} {'p50 ms':>7} {'p99 ms':>7} {'max ms':>7} {'missed':>8}")
@@ -166,7 +159,7 @@ def bench_hil(duration: float = 60.0) -> list[dict]:
         label = "one core busy" if busy else "idle"
         with _busy_core(busy):
             bare = _bare_loop(duration, 250.0)
-            epos, listen = _free_port(), _free_port()
+            epos, listen = free_udp_port(), free_udp_port()
             mock = subprocess.Popen(
                 [
                     sys.executable,

@@ -397,19 +397,32 @@ def _walk(value, where: str, source: str):
         _check_finite(value, where, source)
 
 
-def _sized(values, size: int, where: str, source: str, *, positive: bool = False):
+def _sized(
+    values,
+    size: int,
+    where: str,
+    source: str,
+    *,
+    positive: bool = False,
+    non_negative: bool = False,
+):
     if len(values) != size:
         raise ConfigError(f"{source}: {where} needs {size} values, got {len(values)}: {values}")
-    if positive:
-        for index, value in enumerate(values):
-            if value <= 0.0:
-                raise ConfigError(f"{source}: {where}[{index}] must be > 0, got {value!r}")
-
-
-def _non_negative(values, where: str, source: str):
     for index, value in enumerate(values):
-        if value < 0.0:
+        if positive and value <= 0.0:
+            raise ConfigError(f"{source}: {where}[{index}] must be > 0, got {value!r}")
+        if non_negative and value < 0.0:
             raise ConfigError(f"{source}: {where}[{index}] must be >= 0, got {value!r}")
+
+
+def _below(lows, highs, where: str, low_name: str, high_name: str, source: str):
+    """Each entry of ``lows`` strictly below the same entry of ``highs``."""
+    for index, (low, high) in enumerate(zip(lows, highs, strict=True)):
+        if not low < high:
+            raise ConfigError(
+                f"{source}: {where}.{low_name}[{index}] = {low!r} must be below "
+                f"{high_name}[{index}] = {high!r}"
+            )
 
 
 def validate_config(config: SarosConfig, source: str = "config") -> SarosConfig:
@@ -435,12 +448,10 @@ def validate_config(config: SarosConfig, source: str = "config") -> SarosConfig:
             f"{source}: attitude_control.period must be > 0 s, got {attitude.period!r}"
         )
     for name in ("kp", "ki", "kd"):
-        _sized(getattr(attitude, name), 3, f"attitude_control.{name}", source)
-        _non_negative(getattr(attitude, name), f"attitude_control.{name}", source)
+        _sized(getattr(attitude, name), 3, f"attitude_control.{name}", source, non_negative=True)
     _sized(attitude.torque_limit, 3, "attitude_control.torque_limit", source, positive=True)
     for name in ("integral_limit", "integral_band"):
-        _sized(getattr(attitude, name), 3, f"attitude_control.{name}", source)
-        _non_negative(getattr(attitude, name), f"attitude_control.{name}", source)
+        _sized(getattr(attitude, name), 3, f"attitude_control.{name}", source, non_negative=True)
 
     trajectory = config.joint_trajectory
     if trajectory.period <= 0.0:
@@ -451,19 +462,18 @@ def validate_config(config: SarosConfig, source: str = "config") -> SarosConfig:
         _sized(getattr(trajectory, name), 3, f"joint_trajectory.{name}", source, positive=True)
     _sized(trajectory.min_position, 3, "joint_trajectory.min_position", source)
     _sized(trajectory.max_position, 3, "joint_trajectory.max_position", source)
-    for index, (low, high) in enumerate(
-        zip(trajectory.min_position, trajectory.max_position, strict=True)
-    ):
-        if not low < high:
-            raise ConfigError(
-                f"{source}: joint_trajectory.min_position[{index}] = {low!r} must be below "
-                f"max_position[{index}] = {high!r}"
-            )
+    _below(
+        trajectory.min_position,
+        trajectory.max_position,
+        "joint_trajectory",
+        "min_position",
+        "max_position",
+        source,
+    )
 
     servo = config.joint_servo
     for name in ("kp", "ki", "kd"):
-        _sized(getattr(servo, name), 3, f"joint_servo.{name}", source)
-        _non_negative(getattr(servo, name), f"joint_servo.{name}", source)
+        _sized(getattr(servo, name), 3, f"joint_servo.{name}", source, non_negative=True)
     _sized(servo.torque_limit, 3, "joint_servo.torque_limit", source, positive=True)
 
     initial = config.initial_state
@@ -569,12 +579,14 @@ def _validate_hil(hil: HilConfig, source: str) -> None:
         parse_address(hil.peer, f"{source}: hil.peer", port_required=False)
     for name in ("p_FW", "attitude_FW", "workspace_min_F", "workspace_max_F"):
         _sized(getattr(hil, name), 3, f"hil.{name}", source)
-    for index, (low, high) in enumerate(zip(hil.workspace_min_F, hil.workspace_max_F, strict=True)):
-        if not low < high:
-            raise ConfigError(
-                f"{source}: hil.workspace_min_F[{index}] = {low!r} must be below "
-                f"workspace_max_F[{index}] = {high!r}"
-            )
+    _below(
+        hil.workspace_min_F,
+        hil.workspace_max_F,
+        "hil",
+        "workspace_min_F",
+        "workspace_max_F",
+        source,
+    )
     for name in (
         "max_speed",
         "max_acceleration",

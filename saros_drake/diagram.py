@@ -62,7 +62,7 @@ from pydrake.systems.framework import (
     InputPort,
     OutputPort,
 )
-from pydrake.systems.primitives import MatrixGain, Multiplexer, PassThrough, Saturation
+from pydrake.systems.primitives import MatrixGain, PassThrough, Saturation
 
 from saros_drake.config import InitialState, SarosConfig, validate_config
 from saros_drake.kinematics import rotation_from_attitude_angles
@@ -116,6 +116,8 @@ class Saros:
     monitor: ChaserMonitor
     inputs: dict[str, InputPort]
     outputs: dict[str, OutputPort]
+    #: The target's handle point p_WH (m, in W): a scenario's first target.
+    handle_position_W: np.ndarray
 
     def set_initial_state(self, root_context: Context) -> None:
         """Writes ``config.initial_state`` (pose, velocities, joint angles)
@@ -230,16 +232,9 @@ def add_saros(
         "joint_servo", PidController(servo_config.kp, servo_config.ki, servo_config.kd)
     )
     builder.Connect(joint_state.get_output_port(), servo.get_input_port_estimated_state())
-    # [q_d; v_d] from the generator's state output ports through a C++
-    # Multiplexer: the servo reads it at every integrator stage.
-    desired_state = builder.AddNamedSystem("desired_joint_state", Multiplexer([3, 3]))
     builder.Connect(
-        joint_trajectory.GetOutputPort("desired_positions"), desired_state.get_input_port(0)
+        joint_trajectory.GetOutputPort("desired_state"), servo.get_input_port_desired_state()
     )
-    builder.Connect(
-        joint_trajectory.GetOutputPort("desired_velocities"), desired_state.get_input_port(1)
-    )
-    builder.Connect(desired_state.get_output_port(), servo.get_input_port_desired_state())
     limit = np.asarray(servo_config.torque_limit, dtype=float)
     torque_limiter = builder.AddNamedSystem("joint_torque_limit", Saturation(-limit, limit))
     builder.Connect(servo.get_output_port_control(), torque_limiter.get_input_port())
@@ -313,6 +308,7 @@ def add_saros(
         monitor=monitor,
         inputs=inputs,
         outputs=outputs,
+        handle_position_W=target.handle.CalcPoseInWorld(plant.CreateDefaultContext()).translation(),
     )
 
 

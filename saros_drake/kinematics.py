@@ -32,8 +32,8 @@ _REACH_TOLERANCE = 1e-9
 # Below this value of cos(pitch) the 1-2-3 angles are in gimbal lock and only
 # θ1 ± θ3 is defined; we then report θ3 = 0.
 _GIMBAL_TOLERANCE = 1e-12
-# Largest |RᵀR - I| entry accepted as a rotation matrix.
-_ORTHONORMAL_TOLERANCE = 1e-6
+#: Largest |RᵀR - I| entry accepted as a rotation matrix.
+ORTHONORMAL_TOLERANCE = 1e-6
 
 
 @dataclass(frozen=True)
@@ -117,7 +117,7 @@ def as_rotation_matrix(R, name: str = "R") -> np.ndarray:
     if not np.all(np.isfinite(matrix)):
         raise ValueError(f"{name} must be finite, got {matrix.tolist()}")
     error = np.max(np.abs(matrix.T @ matrix - np.eye(3)))
-    if error > _ORTHONORMAL_TOLERANCE or np.linalg.det(matrix) < 0.0:
+    if error > ORTHONORMAL_TOLERANCE or np.linalg.det(matrix) < 0.0:
         raise ValueError(
             f"{name} is not a proper rotation matrix (|RᵀR - I| = {error:.3g}, "
             f"det = {np.linalg.det(matrix):.6g}): {matrix.tolist()}"

@@ -11,24 +11,12 @@ import numpy as np
 import pytest
 
 from saros_drake.cli import main
+from saros_drake.outputs.figures import FIGURE_FILES
 from saros_drake.outputs.log_files import LOG_COLUMNS, read_csv
 from saros_drake.scenarios import SCENARIO_DIR, list_scenarios, run_scenario
 
-FIGURES = (
-    "roll.png",
-    "pitch.png",
-    "yaw.png",
-    "actuator_torque.png",
-    "robot_torque_on_satellite.png",
-    "robot_torque_on_satellite_3d.png",
-    "triggers.png",
-    "joint_positions.png",
-    "joint_velocities.png",
-    "joint_accelerations.png",
-    "distance_error.png",
-    "ensemble_inertia.png",
-    "ensemble_com_3d.png",
-)
+# The documented file names are checked in tests/outputs/test_figures.py.
+FIGURES = tuple(FIGURE_FILES.values())
 
 
 def _short_scenario(tmp_path, *, fail=False) -> Path:

@@ -45,23 +45,30 @@ def _eval(saros, name, root_context):
     return port.Eval(port.get_system().GetMyContextFromRoot(root_context))
 
 
-def _embedded_run(duration, *, feedforward=None, config=None):
-    """An outer diagram whose own sources drive the exported inputs."""
-    config = config or SarosConfig()
+def _outer(robot_enable, feedforward=None):
+    """An outer builder with the SAROS diagram in it, its exported inputs
+    driven by the outer diagram's own constant sources: (builder, inner,
+    saros)."""
     builder = DiagramBuilder()
-    inner, saros = make_saros_diagram(config)
+    inner, saros = make_saros_diagram(SarosConfig())
     builder.AddSystem(inner)
     sources = {
         "attitude_command": ATTITUDE,
         "target_position_W": [1.6, 0.3, 1.9],
         "satellite_control_enable": [1.0],
-        "robot_enable": [1.0],
+        "robot_enable": [robot_enable],
     }
     if feedforward is not None:
         sources["attitude_feedforward_torque"] = feedforward
     for name, value in sources.items():
         source = builder.AddSystem(ConstantVectorSource(np.asarray(value, dtype=float)))
         builder.Connect(source.get_output_port(), inner.GetInputPort(name))
+    return builder, inner, saros
+
+
+def _embedded_run(duration):
+    """The outer diagram with the robot on, run for ``duration`` s."""
+    builder, inner, saros = _outer(robot_enable=1.0)
     logs = {
         name: LogVectorOutput(inner.GetOutputPort(name), builder, 0.25)
         for name in ("attitude_angles", "distance_error", "actuator_torque")
@@ -85,20 +92,7 @@ def test_embedded_in_an_outer_diagram_with_its_own_sources():
 def test_feedforward_torque_adds_before_saturation():
     torques = []
     for feedforward in (None, [1.0, -2.0, 0.5]):
-        builder = DiagramBuilder()
-        inner, saros = make_saros_diagram(SarosConfig())
-        builder.AddSystem(inner)
-        sources = {
-            "attitude_command": ATTITUDE,
-            "target_position_W": [1.6, 0.3, 1.9],
-            "satellite_control_enable": [1.0],
-            "robot_enable": [0.0],
-        }
-        if feedforward is not None:
-            sources["attitude_feedforward_torque"] = feedforward
-        for name, value in sources.items():
-            source = builder.AddSystem(ConstantVectorSource(np.asarray(value, dtype=float)))
-            builder.Connect(source.get_output_port(), inner.GetInputPort(name))
+        builder, inner, _ = _outer(robot_enable=0.0, feedforward=feedforward)
         diagram = builder.Build()
         simulator = Simulator(diagram)
         # Just after the first sample at t = 0, before anything has moved.

@@ -61,12 +61,8 @@ class HilSaros:
         return self.saros.plant
 
     @property
-    def chaser(self):
-        return self.saros.chaser
-
-    @property
-    def target(self):
-        return self.saros.target
+    def handle_position_W(self):
+        return self.saros.handle_position_W
 
     @property
     def monitor(self):
@@ -90,12 +86,9 @@ def add_hil_saros(
     saros = add_saros(builder, config, meshcat)
     config = saros.config
     period = 1.0 / config.hil.rate
-    handle = saros.target.handle
-    plant_context = saros.plant.CreateDefaultContext()
-    p_WH = handle.CalcPoseInWorld(plant_context).translation()
-
     receiver = builder.AddNamedSystem(
-        "epos_receiver", EposReceiver(config.hil, link.receiver, initial_target_W=p_WH)
+        "epos_receiver",
+        EposReceiver(config.hil, link.receiver, initial_target_W=saros.handle_position_W),
     )
     supervisor = builder.AddNamedSystem("safety", SafetySupervisor(period))
     publisher = builder.AddNamedSystem(

@@ -253,11 +253,11 @@ class TargetScript:
             raise ValueError("target script times must be strictly increasing")
         object.__setattr__(self, "times", times)
         object.__setattr__(self, "points", points)
+        object.__setattr__(self, "_xyz", np.array(points))
 
     def at(self, t: float) -> np.ndarray:
         """p_FT (m) at emulator time ``t`` (s)."""
-        xyz = np.array(self.points)
-        return np.array([np.interp(t, self.times, xyz[:, i]) for i in range(3)])
+        return np.array([np.interp(t, self.times, self._xyz[:, i]) for i in range(3)])
 
     @classmethod
     def load(cls, path: str | Path) -> TargetScript:
@@ -519,8 +519,8 @@ class EmulatedRobot:
     command becomes due; ``advance(t)`` reports the state at any time t by
     interpolating between the two grid states around it (linear for p and v,
     slerp for q), so the limits hold between any two reported states.
-    Attributes after ``advance(t)``: ``time`` (= t), ``valid``, ``p_FS`` (m),
-    ``v_FS`` (m/s), ``q_FS`` (w, x, y, z), ``command_sequence`` and
+    Attributes after ``advance(t)``: ``valid``, ``p_FS`` (m), ``v_FS``
+    (m/s), ``q_FS`` (w, x, y, z), ``command_sequence`` and
     ``command_sim_time`` of the active command.
     """
 
@@ -535,7 +535,6 @@ class EmulatedRobot:
         self.max_acceleration = max_acceleration
         self.max_angular_speed = max_angular_speed
         self.latency = latency
-        self.time: float | None = None
         self.valid = False
         self.p_FS = np.zeros(3)
         self.v_FS = np.zeros(3)
@@ -590,7 +589,6 @@ class EmulatedRobot:
             self._now = self._next
             self._apply_due(self._grid(self._k))
             self._next = self._step(*self._now)
-        self.time = t
         f = min(1.0, max(0.0, (t - self._grid(self._k)) / STEP))
         (p0, v0, q0), (p1, v1, q1) = self._now, self._next
         self.p_FS = p0 + f * (p1 - p0)
@@ -1056,9 +1054,9 @@ def build_parser() -> argparse.ArgumentParser:
     net.add_argument(
         "--rate",
         type=_rate,
-        default=50.0,
+        default=MockOptions.rate,
         metavar="HZ",
-        help="target states per second (default 50)",
+        help="target states per second (default %(default)g)",
     )
     target = parser.add_argument_group("target").add_mutually_exclusive_group()
     target.add_argument(
@@ -1078,30 +1076,30 @@ def build_parser() -> argparse.ArgumentParser:
     robot.add_argument(
         "--max-speed",
         type=_positive,
-        default=0.5,
+        default=MockOptions.max_speed,
         metavar="M_PER_S",
-        help="translation speed limit (default 0.5 m/s)",
+        help="translation speed limit (default %(default)g m/s)",
     )
     robot.add_argument(
         "--max-acceleration",
         type=_positive,
-        default=1.0,
+        default=MockOptions.max_acceleration,
         metavar="M_PER_S2",
-        help="translation acceleration limit (default 1.0 m/s^2)",
+        help="translation acceleration limit (default %(default)g m/s^2)",
     )
     robot.add_argument(
         "--max-angular-speed",
         type=_positive,
-        default=0.5,
+        default=MockOptions.max_angular_speed,
         metavar="RAD_PER_S",
-        help="rotation speed limit (default 0.5 rad/s)",
+        help="rotation speed limit (default %(default)g rad/s)",
     )
     robot.add_argument(
         "--latency",
         type=_non_negative,
-        default=0.0,
+        default=MockOptions.latency,
         metavar="S",
-        help="delay before the robot tracks a received pose (default 0 s)",
+        help="delay before the robot tracks a received pose (default %(default)g s)",
     )
     run = parser.add_argument_group("run")
     run.add_argument(

@@ -31,7 +31,8 @@ _COUNTS = slice(10, 14)  # cycles with: position, speed, acceleration clamp, non
 _INITIALIZED = 14
 _STATUS = 15  # status bits of the last cycle
 _STATE_SIZE = 16
-COUNT_NAMES = ("position_clamped", "speed_clamped", "acceleration_clamped", "non_finite")
+#: What each entry of the clamp counts (``clamp_counts``) counts.
+COUNT_NAMES = ("position", "speed", "acceleration", "non_finite")
 
 
 class EposPublisher(LeafSystem):
@@ -106,14 +107,6 @@ class EposPublisher(LeafSystem):
             "clamp_counts", 4, lambda c, o: o.SetFromVector(self._x(c)[_COUNTS]), state
         )
 
-    @property
-    def period(self) -> float:
-        return self._period
-
-    @property
-    def sender(self) -> UdpSender:
-        return self._sender
-
     @staticmethod
     def _x(context) -> np.ndarray:
         return context.get_discrete_state_vector().value()
@@ -132,17 +125,14 @@ class EposPublisher(LeafSystem):
             return x
         p = self._R_FW @ p_WS + self._p_FW
         q = RotationMatrix(self._R_FW @ R_WS).ToQuaternion().wxyz()
-        if x[_INITIALIZED] < 0.5:
-            x[_P], x[_V], x[_Q], x[_INITIALIZED] = np.clip(p, self._low, self._high), 0.0, q, 1.0
-            if not np.array_equal(x[_P], p):
-                status |= Status.POSITION_CLAMPED
-                x[_COUNTS.start] += 1
-            x[_STATUS] = float(status)
-            return x
         clipped = np.clip(p, self._low, self._high)
         if not np.array_equal(clipped, p):
             status |= Status.POSITION_CLAMPED
             x[_COUNTS.start] += 1
+        if x[_INITIALIZED] < 0.5:  # the first cycle starts at rest where it is
+            x[_P], x[_V], x[_Q], x[_INITIALIZED] = clipped, 0.0, q, 1.0
+            x[_STATUS] = float(status)
+            return x
         # The velocity that reaches the input this cycle, capped by the speed
         # limit and by the speed from which the acceleration limit can still
         # stop at it (no overshoot); then the change of velocity is limited.
@@ -190,7 +180,7 @@ class EposPublisher(LeafSystem):
     def _send(self, context):
         x = self._command(context)
         quaternion = x[_Q]
-        R_FS = RotationMatrix(_quaternion_matrix(quaternion)).matrix()
+        R_FS = _quaternion_matrix(quaternion)
         w = self._rate.Eval(context)
         status = Status(int(x[_STATUS])) | Status(int(self._status.Eval(context)[0]))
         status |= self._link_flags.flags

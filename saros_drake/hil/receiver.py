@@ -10,7 +10,14 @@ from pydrake.systems.framework import LeafSystem
 
 from saros_drake.config import HilConfig, parse_address
 from saros_drake.hil.sockets import UdpReceiver
-from saros_drake.hil.wire import MessageType, Status, TargetState, WireError, unpack
+from saros_drake.hil.wire import (
+    MessageType,
+    Status,
+    TargetState,
+    WireError,
+    sequence_delta,
+    unpack,
+)
 from saros_drake.kinematics import rotation_from_attitude_angles
 
 #: Every way a datagram is rejected, in the order of the ``rejections``
@@ -173,8 +180,8 @@ class EposReceiver(LeafSystem):
         assert isinstance(message, TargetState)
         sequence = message.sequence
         if current.newest is not None:
-            age = (current.newest - sequence) % 2**32
-            if age < 2**31:  # not newer
+            age = sequence_delta(current.newest, sequence)
+            if age >= 0:  # not newer
                 if age >= REPLAY_WINDOW:
                     return "replayed"
                 if current.seen >> age & 1:
@@ -184,7 +191,7 @@ class EposReceiver(LeafSystem):
                 current.seen |= 1 << age
                 current.lost -= 1
                 return "out_of_order"
-            shift = (sequence - current.newest) % 2**32
+            shift = -age
             current.lost += shift - 1
             current.seen = ((current.seen << shift) | 1) & ((1 << REPLAY_WINDOW) - 1)
         else:

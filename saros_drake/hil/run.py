@@ -1,6 +1,5 @@
 """A scenario in real time against the EPOS facility (or its emulator)."""
 
-import copy
 import csv
 import functools
 from collections.abc import Callable
@@ -11,6 +10,7 @@ import numpy as np
 
 from saros_drake.config import ConfigError, SarosConfig
 from saros_drake.hil.diagram import HilLink, add_hil_saros
+from saros_drake.hil.publisher import COUNT_NAMES
 from saros_drake.hil.realtime import DeadlineMonitor, TimingSummary, run_paced
 from saros_drake.hil.receiver import REJECTION_KINDS, ReceiverState
 from saros_drake.hil.sockets import SendCounters
@@ -37,13 +37,7 @@ class HilResult:
 
     def summary_lines(self) -> list[str]:
         rejected = {k: v for k, v in self.receiver.rejected.items() if v}
-        clamps = dict(
-            zip(
-                ("position", "speed", "acceleration", "non_finite"),
-                self.envelope_clamps.astype(int).tolist(),
-                strict=True,
-            )
-        )
+        clamps = dict(zip(COUNT_NAMES, self.envelope_clamps.astype(int).tolist(), strict=True))
         return [
             *self.timing.lines(),
             f"datagrams sent {self.sent.sent}, send errors {self.sent.error_count}"
@@ -78,7 +72,7 @@ def run_hil(
     Raises:
         ConfigError: for bad input, before any time passes.
     """
-    config = copy.deepcopy(resolve_scenario(scenario))
+    config = resolve_scenario(scenario)  # a copy of its own
     if epos is not None:
         config.hil.epos_address = epos
     if listen is not None:

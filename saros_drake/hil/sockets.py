@@ -10,6 +10,8 @@ import socket
 import time
 from dataclasses import dataclass, field
 
+from saros_drake.hil.wire import next_sequence
+
 
 @dataclass
 class SendCounters:
@@ -46,7 +48,7 @@ class UdpSender:
 
     def send(self, datagram: bytes) -> bool:
         """Sends ``datagram``; False (and counted) when the OS refused it."""
-        self.next_sequence = (self.next_sequence + 1) % 2**32
+        self.next_sequence = next_sequence(self.next_sequence)
         try:
             self._socket.sendto(datagram, self.address)
         except OSError as error:
@@ -92,6 +94,14 @@ class UdpReceiver:
 
     def close(self) -> None:
         self._socket.close()
+
+
+def free_udp_port(host: str = "127.0.0.1") -> int:
+    """A UDP port on ``host`` that nothing was bound to a moment ago (the
+    operating system's pick), for loopback runs and benchmarks."""
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
+        probe.bind((host, 0))
+        return probe.getsockname()[1]
 
 
 def _errno_name(number: int) -> str:

@@ -40,21 +40,16 @@ class Finding:
 class ProtocolExtras:
     """What a caller adds to the protocol beyond the result itself."""
 
-    #: A run that stopped early: why (makes the protocol FATAL).
-    fatal_error: str = ""
     #: Extra sections: title -> Markdown body (for example HIL timing).
     sections: dict[str, str] = field(default_factory=dict)
     #: Remarks for the sheet's "Remarks" field.
     remarks: str = ""
 
 
-def findings(result, extras: ProtocolExtras | None = None) -> list[Finding]:
-    """The errors of ``result``, classified (empty: no errors detected)."""
-    extras = extras or ProtocolExtras()
-    found = []
-    for error in (result.error, extras.fatal_error):
-        if error:
-            found.append(Finding(FATAL, error))
+def findings(result) -> list[Finding]:
+    """The errors of ``result``, classified (empty: no errors detected); a
+    run that stopped early (``result.error``) is FATAL."""
+    found = [Finding(FATAL, result.error)] if result.error else []
     bad = [name for name, values in result.log.items() if not np.all(np.isfinite(values))]
     if bad:
         found.append(Finding(FATAL, f"non-finite values in the log: {', '.join(bad)}"))
@@ -96,11 +91,11 @@ def protocol_markdown(result, files: dict[str, str], extras: ProtocolExtras | No
         result: the ScenarioResult.
         files: what the run wrote, label -> relative path; ``log`` names the
             log file, every ``*.png`` is linked as a figure.
-        extras: fatal errors, extra sections, remarks.
+        extras: extra sections, remarks.
     """
     extras = extras or ProtocolExtras()
     scenario = result.config.scenario
-    found = findings(result, extras)
+    found = findings(result)
     worst = next(
         (
             level

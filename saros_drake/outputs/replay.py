@@ -63,7 +63,6 @@ from pathlib import Path
 import numpy as np
 from pydrake.geometry import (
     Meshcat,
-    MeshcatParams,
     MeshcatVisualizer,
     MeshcatVisualizerParams,
     Rgba,
@@ -78,6 +77,7 @@ from pydrake.visualization import AddFrameTriadIllustration
 from saros_drake.config import SarosConfig
 from saros_drake.diagram import add_chaser_and_target
 from saros_drake.model import ChaserHandles, TargetHandles
+from saros_drake.visualization import start_meshcat
 
 #: Frames per simulated second of the recording (see the module docstring).
 DEFAULT_FRAME_RATE = 16.0
@@ -136,7 +136,17 @@ def make_replay_diagram(config: SarosConfig, meshcat: Meshcat) -> ReplayDiagram:
     ``meshcat`` under :data:`ILLUSTRATION_PREFIX`. It has no inputs and no
     dynamics of interest: set the plant's positions, then ForcedPublish."""
     builder = DiagramBuilder()
-    plant, scene_graph, chaser, target = _add_replay_plant(builder, config)
+    return _finish_replay_diagram(builder, *_add_replay_plant(builder, config), meshcat)
+
+
+def _finish_replay_diagram(
+    builder: DiagramBuilder,
+    plant: MultibodyPlant,
+    scene_graph: SceneGraph,
+    chaser: ChaserHandles,
+    target: TargetHandles,
+    meshcat: Meshcat,
+) -> ReplayDiagram:
     visualizer = _add_visualizer(builder, scene_graph, chaser, target, meshcat)
     diagram = builder.Build()
     diagram.set_name("saros_replay")
@@ -169,7 +179,9 @@ def replay_sample_indices(time: np.ndarray, frame_rate: float) -> np.ndarray:
     return keep
 
 
-def _log_array(log: Mapping, name: str, rows: int | None, width: int | None) -> np.ndarray:
+def _log_array(log: Mapping, name: str, rows: int | None, width: int | str | None) -> np.ndarray:
+    """``log[name]`` as floats, checked: (rows,) for ``width`` None, else
+    (rows, width); a string ``width`` names a width checked later (any)."""
     if name not in log:
         raise ValueError(
             f"result.log has no {name!r} signal (it has: {', '.join(sorted(log)) or 'nothing'})"
@@ -180,7 +192,11 @@ def _log_array(log: Mapping, name: str, rows: int | None, width: int | None) -> 
         good = values.ndim == 1 and (rows is None or values.shape[0] == rows)
     else:
         expected = f"(N, {width})"
-        good = values.ndim == 2 and values.shape[1] == width and values.shape[0] == rows
+        good = (
+            values.ndim == 2
+            and values.shape[0] == rows
+            and (isinstance(width, str) or values.shape[1] == width)
+        )
     if not good:
         raise ValueError(
             f"result.log[{name!r}] has shape {values.shape}, expected {expected}"
@@ -204,13 +220,7 @@ def _checked_log(result) -> tuple[np.ndarray, np.ndarray, np.ndarray | None, np.
     if np.any(np.diff(time) < 0.0):
         raise ValueError("result.log['time'] must be non-decreasing")
     # Any width here; it is checked against the plant (nq + nv) once built.
-    shape = np.shape(log["plant_state"]) if "plant_state" in log else ()
-    if "plant_state" in log and len(shape) != 2:
-        raise ValueError(
-            f"result.log['plant_state'] has shape {shape}, expected (N, nq + nv) "
-            f"with N = {time.size} (the length of 'time')"
-        )
-    plant_state = _log_array(log, "plant_state", time.size, shape[-1] if shape else 0)
+    plant_state = _log_array(log, "plant_state", time.size, "nq + nv")
     optional = [
         _log_array(log, name, time.size, 3) if name in log else None
         for name in ("end_effector_position_W", "target_position_W")
@@ -282,15 +292,14 @@ def write_replay(
             f"plant's state [q; v] has {num_states} ({', '.join(plant.GetStateNames())})"
         )
     if meshcat is None:
-        meshcat = Meshcat(MeshcatParams(host="localhost"))
+        meshcat = start_meshcat()
     else:
         meshcat.Delete()
         meshcat.Delete(MESHCAT_ROOT)
         meshcat.DeleteRecording()
         meshcat.DeleteAddedControls()
-    visualizer = _add_visualizer(builder, scene_graph, chaser, target, meshcat)
-    diagram = builder.Build()
-    diagram.set_name("saros_replay")
+    replay = _finish_replay_diagram(builder, plant, scene_graph, chaser, target, meshcat)
+    diagram, visualizer = replay.diagram, replay.visualizer
 
     context = diagram.CreateDefaultContext()
     plant_context = plant.GetMyMutableContextFromRoot(context)

@@ -22,9 +22,10 @@ from saros_drake.kinematics import (
     closest_reachable_point,
     p_SA,
     rotation_from_attitude_angles,
+    target_in_arm_frame_unchecked,
 )
 from saros_drake.systems.monitors import MONITOR_DERIVED_SIGNALS
-from saros_drake.systems.sequencer import ScenarioSequencer
+from saros_drake.systems.sequencer import COMMANDS, ScenarioSequencer
 
 SCENARIO_DIR = Path(__file__).resolve().parent
 # Simulated seconds between progress reports.
@@ -159,22 +160,15 @@ def build_scenario_diagram(
     builder = DiagramBuilder()
     saros = add(builder, config, meshcat)
     config = saros.config
-    plant_context = saros.plant.CreateDefaultContext()
-    p_WH = saros.target.handle.CalcPoseInWorld(plant_context).translation()
     sequencer = builder.AddNamedSystem(
         "sequencer",
         ScenarioSequencer(
             config.scenario.events,
             initial_attitude_command=config.initial_state.attitude,
-            initial_target_W=p_WH,
+            initial_target_W=saros.handle_position_W,
         ),
     )
-    for name in (
-        "satellite_control_enable",
-        "attitude_command",
-        "robot_enable",
-        "target_position_W",
-    ):
+    for name in COMMANDS:
         builder.Connect(sequencer.GetOutputPort(name), saros.inputs[name])
     # One logger on one multiplexed vector: a sample then costs one publish
     # event. The monitor's derived signals are logged as the record of what
@@ -385,7 +379,6 @@ def _add_reach(log: dict[str, np.ndarray]) -> None:
     where inverse kinematics sends it)."""
     p_WS = log["satellite_position_W"]
     geometry = ArmGeometry()
-    p_SShoulder = p_SA + geometry.p_AShoulder
     reach_error = np.empty(len(log["time"]))
     for k, (angles, p, p_WT, p_WE) in enumerate(
         zip(
@@ -397,11 +390,8 @@ def _add_reach(log: dict[str, np.ndarray]) -> None:
         )
     ):
         R_WS = rotation_from_attitude_angles(angles)
-        p_WShoulder = p + R_WS @ p_SShoulder
-        p_AT = R_WS.T @ (p_WT - p_WShoulder) + geometry.p_AShoulder
-        closest_W = p_WShoulder + R_WS @ (
-            closest_reachable_point(p_AT, geometry) - geometry.p_AShoulder
-        )
+        p_AT = target_in_arm_frame_unchecked(R_WS, p, p_WT)
+        closest_W = p + R_WS @ (p_SA + closest_reachable_point(p_AT, geometry))
         reach_error[k] = np.linalg.norm(p_WE - closest_W)
     log["reach_error"] = reach_error
 

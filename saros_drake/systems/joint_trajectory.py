@@ -52,6 +52,7 @@ from ruckig import (
 
 from saros_drake.config import JointTrajectoryConfig
 from saros_drake.kinematics import (
+    ORTHONORMAL_TOLERANCE,
     ArmGeometry,
     as_finite_vector,
     forward_kinematics,
@@ -70,8 +71,6 @@ _POSITION_SLACK = 1e-10
 # The report's link lengths (Table 2.1); ArmGeometry is frozen, so sharing
 # one default instance is safe.
 _DEFAULT_GEOMETRY = ArmGeometry()
-# Largest |RᵀR - I| entry of an X_WS input accepted as a rotation.
-_ORTHONORMAL_TOLERANCE = 1e-6
 # Results of Ruckig.calculate that mean "a trajectory was computed".
 _SUCCESS = (Result.Working, Result.Finished)
 
@@ -268,13 +267,14 @@ class JointTrajectoryGenerator(LeafSystem):
         q = state.get_vector(self._q_index).get_value()
         v = state.get_vector(self._v_index).get_value()
         a = state.get_vector(self._a_index).get_value()
+        at_rest = not (v.any() or a.any())
         if enabled:
             discrete_state.get_mutable_vector(self._p_AT_index).SetFromVector(p_AT)
             goal, is_reachable = self._joint_goal(p_AT, q[0])
             discrete_state.get_mutable_vector(self._reachable_index).SetAtIndex(
                 0, 1.0 if is_reachable else 0.0
             )
-            if not (v.any() or a.any()) and (np.abs(goal - q) <= self._settle_distance).all():
+            if at_rest and (np.abs(goal - q) <= self._settle_distance).all():
                 # From rest, a move this short ends within the period: the
                 # step lands on the goal at rest (what _move_step returns
                 # through _sample, without building a ruckig trajectory).
@@ -283,10 +283,10 @@ class JointTrajectoryGenerator(LeafSystem):
                     discrete_state.get_mutable_vector(self._q_index).SetFromVector(goal)
                 return
             q, v, a = self._move_step(q, v, a, goal)
-        elif v.any() or a.any():
-            q, v, a = self._brake_step(q, v, a)
+        elif at_rest:
+            return  # nothing to brake
         else:
-            return  # at rest: nothing to brake
+            q, v, a = self._brake_step(q, v, a)
         discrete_state.get_mutable_vector(self._q_index).SetFromVector(q)
         discrete_state.get_mutable_vector(self._v_index).SetFromVector(v)
         discrete_state.get_mutable_vector(self._a_index).SetFromVector(a)
@@ -305,7 +305,7 @@ class JointTrajectoryGenerator(LeafSystem):
         if not math.isfinite(p_WT.sum() + R_WS.sum() + p_WS.sum()):
             return None
         # RᵀR = I within the tolerance (Drake's InvertAndCompose is Rᵀ R).
-        if not rotation.InvertAndCompose(rotation).IsNearlyIdentity(_ORTHONORMAL_TOLERANCE):
+        if not rotation.InvertAndCompose(rotation).IsNearlyIdentity(ORTHONORMAL_TOLERANCE):
             return None
         return target_in_arm_frame_unchecked(R_WS, p_WS, p_WT)
 

@@ -24,8 +24,6 @@ MONITOR_DERIVED_SIGNALS = {
     "end_effector_position_W": 3,
     "distance_error": 1,
 }
-#: Every vector output of the monitor's signals: name -> size.
-MONITOR_SIGNALS = {**SATELLITE_SIGNALS, **MONITOR_DERIVED_SIGNALS}
 
 
 class ChaserMonitor(LeafSystem):

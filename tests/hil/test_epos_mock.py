@@ -33,6 +33,7 @@ from saros_drake.hil.epos_mock import (
     main,
     run_mock,
 )
+from saros_drake.hil.sockets import free_udp_port
 from saros_drake.hil.wire import ChaserState, Status, TargetState, WireError, pack, unpack
 
 LOCALHOST = "127.0.0.1"
@@ -42,12 +43,6 @@ EXIT_TIMEOUT = 5.0  # s, for it to exit after a signal or its --duration
 
 # --------------------------------------------------------------------------
 # Helpers
-
-
-def _free_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
-        probe.bind((LOCALHOST, 0))
-        return probe.getsockname()[1]
 
 
 def _udp_socket() -> socket.socket:
@@ -140,7 +135,7 @@ class _MockProcess:
         # With --quiet there is no "listening on" line to wait for; those runs
         # send to a --reply socket and need not wait.
         wait = "--quiet" not in args
-        self.port = _free_port()
+        self.port = free_udp_port()
         self.address = (LOCALHOST, self.port)
         self.log = cwd / "epos_mock_log.csv"
         command = [sys.executable, "-m", "saros_drake.hil.epos_mock"]

@@ -5,7 +5,6 @@ import csv
 import math
 import re
 import signal
-import socket
 import subprocess
 import sys
 import textwrap
@@ -17,14 +16,8 @@ import pytest
 from saros_drake.hil.diagram import HilLink
 from saros_drake.hil.publisher import LinkFlags
 from saros_drake.hil.run import run_hil
-from saros_drake.hil.sockets import UdpReceiver, UdpSender
+from saros_drake.hil.sockets import UdpReceiver, UdpSender, free_udp_port
 from saros_drake.scenarios import resolve_scenario
-
-
-def _free_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
-        probe.bind(("127.0.0.1", 0))
-        return probe.getsockname()[1]
 
 
 class Mock:
@@ -209,10 +202,10 @@ def test_a_silent_facility_rests_the_arm_and_valid_data_resumes(mock_factory):
 
 
 def test_no_peer_listening_neither_blocks_nor_fails():
-    port = _free_port()  # nothing listens there
+    port = free_udp_port()  # nothing listens there
     config = _reach_config(1.0)
     start = time.monotonic()
-    hil = run_hil(config, epos=f"127.0.0.1:{port}", listen=f"127.0.0.1:{_free_port()}")
+    hil = run_hil(config, epos=f"127.0.0.1:{port}", listen=f"127.0.0.1:{free_udp_port()}")
     wall = time.monotonic() - start
     # Every cycle sent or (on a machine stall) skipped; every send counted.
     assert hil.timing.cycles_sent + hil.timing.cycles_missed == 251
@@ -292,7 +285,7 @@ _FUZZER = textwrap.dedent(
 
 
 def test_fuzzed_and_foreign_datagrams_are_all_rejected_and_counted(mock_factory, tmp_path):
-    listen, peer_port, foreign_port = _free_port(), _free_port(), _free_port()
+    listen, peer_port, foreign_port = free_udp_port(), free_udp_port(), free_udp_port()
     script = tmp_path / "fuzzer.py"
     script.write_text(_FUZZER)
     config = _reach_config(8.0)
@@ -305,7 +298,7 @@ def test_fuzzed_and_foreign_datagrams_are_all_rejected_and_counted(mock_factory,
         text=True,
     )
     try:
-        hil = run_hil(config, epos=f"127.0.0.1:{_free_port()}", listen=f"127.0.0.1:{listen}")
+        hil = run_hil(config, epos=f"127.0.0.1:{free_udp_port()}", listen=f"127.0.0.1:{listen}")
         out, err = fuzzer.communicate(timeout=60)
     finally:
         if fuzzer.poll() is None:

@@ -11,7 +11,7 @@ import subprocess
 
 import numpy as np
 import pytest
-from pydrake.geometry import Meshcat, MeshcatParams, Rgba, Sphere
+from pydrake.geometry import Rgba, Sphere
 from pydrake.math import RigidTransform
 
 from saros_drake import make_saros_diagram, run_scenario
@@ -25,6 +25,7 @@ from saros_drake.outputs.replay import (
     write_replay,
 )
 from saros_drake.scenarios import resolve_scenario
+from saros_drake.visualization import start_meshcat
 
 DURATION = 10.0  # s of test6, enough for the arm to move
 BODY_PATHS = [
@@ -159,7 +160,7 @@ def _dense_run():
 
 @pytest.fixture(scope="module")
 def meshcat():
-    return Meshcat(MeshcatParams(host="localhost"))
+    return start_meshcat()
 
 
 @pytest.fixture(scope="module")
