@@ -525,6 +525,11 @@ def validate_config(config: SarosConfig, source: str = "config") -> SarosConfig:
             raise ConfigError(
                 f"{source}: {where}.metric = {criterion.metric!r} is not one of {list(METRICS)}"
             )
+        if criterion.metric == "overshoot" and not criterion.reference:
+            raise ConfigError(
+                f"{source}: {where}.metric = 'overshoot' needs a reference signal "
+                f"({where}.reference is {criterion.reference!r})"
+            )
         if criterion.comparison not in ("<=", ">="):
             raise ConfigError(
                 f"{source}: {where}.comparison = {criterion.comparison!r} must be '<=' or '>='"

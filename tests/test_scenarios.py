@@ -185,6 +185,10 @@ def _write(tmp_path, text, name="bad.yaml"):
             ["bad.yaml", "scenario.criteria[0].metric", "median"],
         ),
         (
+            "scenario:\n  criteria:\n    - {name: x, signal: attitude_angles, metric: overshoot}\n",
+            ["bad.yaml", "scenario.criteria[0].metric", "overshoot", "reference"],
+        ),
+        (
             "initial_state:\n  joint_positions: [0, 4, 0]\n",
             ["bad.yaml", "initial_state.joint_positions[1]", "4"],
         ),

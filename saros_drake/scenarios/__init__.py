@@ -425,7 +425,7 @@ def evaluate_criterion(criterion, log: dict[str, np.ndarray], duration: float) -
         # validate_config accepted: nothing measured, nothing passed.
         measured = math.nan
     elif metric == "overshoot":
-        measured = _overshoot(values[window], reference[window], criterion.name)
+        measured = _overshoot(values[window], reference[window])
     else:
         x = values[window] if reference is None else values[window] - reference[window]
         measured = _measure(metric, x, criterion.name)
@@ -446,11 +446,9 @@ def evaluate_criterion(criterion, log: dict[str, np.ndarray], duration: float) -
     )
 
 
-def _overshoot(x: np.ndarray, reference: np.ndarray, name: str) -> float:
+def _overshoot(x: np.ndarray, reference: np.ndarray) -> float:
     """The largest fraction by which a component passes its final reference,
     relative to its step from the window's first sample."""
-    if reference is None:
-        raise ConfigError(f"criterion {name!r}: metric overshoot needs a reference signal")
     step = reference[-1] - x[0]
     worst = 0.0
     for index in np.flatnonzero(np.abs(step) > 1e-12):
