@@ -26,6 +26,10 @@ output                                    size  meaning
 ``attitude_angles``                       3     1-2-3 angles of R_WS (rad)
 ``satellite_angular_velocity``            3     w_WS_S (rad/s, in S)
 ``actuator_torque``                       3     attitude actuator torque (N·m, in S)
+``actuator_torque_W``                     3     the same torque as applied, held in W between
+                                                controller samples (N·m, in W)
+``satellite_angular_acceleration_W``      3     the satellite's angular acceleration
+                                                α_WS_W (rad/s², in W)
 ``robot_torque_on_satellite``             3     arm's torque on the satellite about its CoM
                                                 through joint1 (N·m, in S)
 ``robot_force_on_satellite``              3     arm's force on the satellite (N, in S)
@@ -84,6 +88,8 @@ OUTPUT_NAMES = (
     "attitude_angles",
     "satellite_angular_velocity",
     "actuator_torque",
+    "actuator_torque_W",
+    "satellite_angular_acceleration_W",
     "robot_torque_on_satellite",
     "robot_force_on_satellite",
     "joint_positions",
@@ -249,6 +255,14 @@ def add_saros(
     builder.Connect(
         plant.get_generalized_acceleration_output_port(), joint_accelerations.get_input_port()
     )
+    satellite_angular_acceleration = builder.AddNamedSystem(
+        "satellite_angular_acceleration_W",
+        MatrixGain(_selector(list(range(w_start, w_start + 3)), num_velocities)),
+    )
+    builder.Connect(
+        plant.get_generalized_acceleration_output_port(),
+        satellite_angular_acceleration.get_input_port(),
+    )
     joint_positions = builder.AddNamedSystem(
         "joint_positions", MatrixGain(_selector(q_rows, num_states))
     )
@@ -280,6 +294,8 @@ def add_saros(
         "attitude_angles": monitor.GetOutputPort("attitude_angles"),
         "satellite_angular_velocity": monitor.GetOutputPort("satellite_angular_velocity"),
         "actuator_torque": attitude_pid.GetOutputPort("torque_S"),
+        "actuator_torque_W": attitude_pid.GetOutputPort("torque_W"),
+        "satellite_angular_acceleration_W": satellite_angular_acceleration.get_output_port(),
         "robot_torque_on_satellite": monitor.GetOutputPort("robot_torque_on_satellite"),
         "robot_force_on_satellite": monitor.GetOutputPort("robot_force_on_satellite"),
         "joint_positions": joint_positions.get_output_port(),

@@ -12,6 +12,8 @@ attitude_angles                   roll_rad, pitch_rad, yaw_rad (1-2-3 of R_WS)  
 attitude_command                  roll_command_rad, pitch_command_rad, ...            rad
 satellite_angular_velocity        w_WS_S_{x,y,z}_rad_per_s                            rad/s
 actuator_torque                   actuator_torque_{x,y,z}_Nm (in S)                   N·m
+actuator_torque_W                 actuator_torque_W_{x,y,z}_Nm (as applied, in W)     N·m
+satellite_angular_acceleration_W  alpha_WS_W_{x,y,z}_rad_per_s2                       rad/s²
 robot_torque_on_satellite         robot_torque_on_satellite_{x,y,z}_Nm (S, about CoM) N·m
 robot_force_on_satellite          robot_force_on_satellite_{x,y,z}_N (in S)           N
 joint_positions                   joint{1,2,3}_position_rad                           rad
@@ -72,6 +74,8 @@ LOG_COLUMNS: dict[str, list[str]] = {
     "attitude_command": ["roll_command_rad", "pitch_command_rad", "yaw_command_rad"],
     "satellite_angular_velocity": _xyz("w_WS_S", "rad_per_s"),
     "actuator_torque": _xyz("actuator_torque", "Nm"),
+    "actuator_torque_W": _xyz("actuator_torque_W", "Nm"),
+    "satellite_angular_acceleration_W": _xyz("alpha_WS_W", "rad_per_s2"),
     "robot_torque_on_satellite": _xyz("robot_torque_on_satellite", "Nm"),
     "robot_force_on_satellite": _xyz("robot_force_on_satellite", "N"),
     "joint_positions": _joint("position", "rad"),
