@@ -64,6 +64,21 @@ class AttitudeControlConfig:
     #: The integral only accumulates on axes whose error is within this band
     #: (rad): it trims what is left near the command, not the maneuver.
     integral_band: list[float] = field(default_factory=lambda: [0.0087, 0.0087, 0.0087])
+    #: Cooperative control: add the arm's predicted reaction torque (from the
+    #: chaser model and the planned joint trajectory) before the saturation,
+    #: so that the actuator cancels the disturbance as it happens.
+    cooperative: bool = False
+    #: How the prediction is held over a controller period: "impulse" (the
+    #: mean over the coming period, which ruckig's plan knows) or "start"
+    #: (its value at the period's start).
+    feedforward_sampling: str = "impulse"
+    #: Share of each axis's torque_limit the predicted reaction may take (the
+    #: rest is the PID's own); a cooperative reach that would need more is
+    #: slowed down (ruckig's limits scaled for that move).
+    feedforward_torque_budget: float = 0.8
+    #: Every mass and inertia of the feed-forwards' own model scaled by
+    #: (1 + this), to study model mismatch (-1 < value <= 1).
+    feedforward_model_error: float = 0.0
 
 
 @dataclass
@@ -117,6 +132,9 @@ class JointServoConfig:
     kd: list[float] = field(default_factory=lambda: [240.0, 150.0, 20.0])
     #: Torque limit per joint (N·m).
     torque_limit: list[float] = field(default_factory=lambda: [100.0, 100.0, 100.0])
+    #: Add the model's joint torques for the planned motion (the inverse
+    #: dynamics of the free-floating chaser) to the PID's output.
+    feedforward: bool = True
 
 
 @dataclass
@@ -229,6 +247,9 @@ class ScenarioConfig:
     log_period: float = 1.0 / 8.0
     events: list[Event] = field(default_factory=list)
     criteria: list[Criterion] = field(default_factory=list)
+    #: A scenario (shipped name or file) to run beside this one for the
+    #: ``attitude_error_comparison.png`` figure; empty: none.
+    compare_with: str = ""
 
 
 @dataclass
@@ -245,13 +266,25 @@ class HilConfig:
     #: 4 ms is not exact in binary, so cycle k is always scheduled at
     #: t0 + k/rate (never by adding periods up), which cannot drift.
     rate: float = 250.0
-    #: Where chaser states go: "HOST:PORT".
+    #: Where chaser states go: "HOST:PORT" (resolved once, before the run).
     epos_address: str = "127.0.0.1:25000"
-    #: Where target states are received: "HOST:PORT" (loopback by default).
-    listen_address: str = "127.0.0.1:25001"
-    #: The only sender accepted: "HOST" or "HOST:PORT"; empty = the host of
-    #: ``epos_address``, any port.
+    #: The local address every socket of the link binds to (loopback by
+    #: default: a lab network must be named, never 0.0.0.0 by accident).
+    interface: str = "127.0.0.1"
+    #: Where target states are received: "HOST:PORT"; empty = on the socket
+    #: chaser states are sent from (as KUKA RSI does), so the facility
+    #: answers to the address it hears from and no port needs agreeing on.
+    listen_address: str = ""
+    #: The only sender accepted: empty = exactly ``epos_address`` (host and
+    #: port); "HOST:PORT" another one; "HOST" any port of that host.
     peer: str = ""
+    #: A shared secret (a file of at least 32 bytes): every datagram then
+    #: carries an HMAC-SHA256 over its bytes and a signing timestamp
+    #: (saros_drake.hil.auth); empty = no authentication.
+    key_file: str = ""
+    #: No valid target state this long (s) after the start is reported at
+    #: once: the loop is open.
+    first_target_timeout: float = 1.0
     #: Facility frame pose: position of W's origin in F (m) ...
     p_FW: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
     #: ... and the 1-2-3 angles of R_FW (rad).
@@ -259,6 +292,12 @@ class HilConfig:
     #: Facility workspace for the chaser position p_FS, a box (m).
     workspace_min_F: list[float] = field(default_factory=lambda: [-5.0, -5.0, -5.0])
     workspace_max_F: list[float] = field(default_factory=lambda: [5.0, 5.0, 5.0])
+    #: Where the facility's target point p_FT can be, a box (m), and how fast
+    #: the robot carrying it can move (m/s): a target state outside either
+    #: is rejected and counted, never acted on.
+    target_workspace_min_F: list[float] = field(default_factory=lambda: [-5.0, -5.0, -5.0])
+    target_workspace_max_F: list[float] = field(default_factory=lambda: [5.0, 5.0, 5.0])
+    target_max_speed: float = 2.0
     #: Envelope of the commanded motion: speed (m/s), acceleration (m/s²),
     #: angular speed (rad/s).
     max_speed: float = 0.5
@@ -291,6 +330,9 @@ class SarosConfig:
     scenario: ScenarioConfig = field(default_factory=ScenarioConfig)
     hil: HilConfig = field(default_factory=HilConfig)
 
+
+#: Values of ``AttitudeControlConfig.feedforward_sampling``.
+FEEDFORWARD_SAMPLINGS = ("impulse", "start")
 
 METRICS = (
     "max_abs",
@@ -452,6 +494,21 @@ def validate_config(config: SarosConfig, source: str = "config") -> SarosConfig:
     _sized(attitude.torque_limit, 3, "attitude_control.torque_limit", source, positive=True)
     for name in ("integral_limit", "integral_band"):
         _sized(getattr(attitude, name), 3, f"attitude_control.{name}", source, non_negative=True)
+    if attitude.feedforward_sampling not in FEEDFORWARD_SAMPLINGS:
+        raise ConfigError(
+            f"{source}: attitude_control.feedforward_sampling = "
+            f"{attitude.feedforward_sampling!r} is not one of {list(FEEDFORWARD_SAMPLINGS)}"
+        )
+    if not 0.0 < attitude.feedforward_torque_budget <= 1.0:
+        raise ConfigError(
+            f"{source}: attitude_control.feedforward_torque_budget must be in (0, 1], "
+            f"got {attitude.feedforward_torque_budget!r}"
+        )
+    if not -1.0 < attitude.feedforward_model_error <= 1.0:
+        raise ConfigError(
+            f"{source}: attitude_control.feedforward_model_error must be in (-1, 1], "
+            f"got {attitude.feedforward_model_error!r}"
+        )
 
     trajectory = config.joint_trajectory
     if trajectory.period <= 0.0:
@@ -579,25 +636,34 @@ def _validate_hil(hil: HilConfig, source: str) -> None:
     if not hil.rate > 0.0:
         raise ConfigError(f"{source}: hil.rate must be > 0 Hz, got {hil.rate!r}")
     parse_address(hil.epos_address, f"{source}: hil.epos_address")
-    parse_address(hil.listen_address, f"{source}: hil.listen_address")
+    if hil.listen_address:
+        parse_address(hil.listen_address, f"{source}: hil.listen_address")
     if hil.peer:
         parse_address(hil.peer, f"{source}: hil.peer", port_required=False)
-    for name in ("p_FW", "attitude_FW", "workspace_min_F", "workspace_max_F"):
-        _sized(getattr(hil, name), 3, f"hil.{name}", source)
-    _below(
-        hil.workspace_min_F,
-        hil.workspace_max_F,
-        "hil",
+    if not hil.interface or ":" in hil.interface:
+        raise ConfigError(f"{source}: hil.interface = {hil.interface!r} must be a HOST (no port)")
+    for name in (
+        "p_FW",
+        "attitude_FW",
         "workspace_min_F",
         "workspace_max_F",
-        source,
-    )
+        "target_workspace_min_F",
+        "target_workspace_max_F",
+    ):
+        _sized(getattr(hil, name), 3, f"hil.{name}", source)
+    for low, high in (
+        ("workspace_min_F", "workspace_max_F"),
+        ("target_workspace_min_F", "target_workspace_max_F"),
+    ):
+        _below(getattr(hil, low), getattr(hil, high), "hil", low, high, source)
     for name in (
         "max_speed",
         "max_acceleration",
         "max_angular_speed",
         "stale_timeout",
         "lateness_limit",
+        "first_target_timeout",
+        "target_max_speed",
     ):
         if not getattr(hil, name) > 0.0:
             raise ConfigError(f"{source}: hil.{name} must be > 0, got {getattr(hil, name)!r}")

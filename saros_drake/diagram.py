@@ -36,10 +36,16 @@ output                                    size  meaning
 ``joint_positions``                       3     measured θ (rad)
 ``joint_velocities``                      3     measured θ̇ (rad/s)
 ``joint_accelerations``                   3     measured θ̈ (rad/s²)
-``desired_joint_positions``               3     ruckig's θ_d (rad)
-``desired_joint_velocities``              3     ruckig's θ̇_d (rad/s)
-``desired_joint_accelerations``           3     ruckig's θ̈_d (rad/s²)
+``desired_joint_positions``               3     the servo's reference θ_d: ruckig's plan at the
+                                                current time (rad)
+``desired_joint_velocities``              3     its θ̇_d (rad/s)
+``desired_joint_accelerations``           3     its θ̈_d (rad/s²)
 ``joint_torques``                         3     servo torque applied at the joints (N·m)
+``joint_feedforward_torques``             3     the model's part of it, before the limit (N·m)
+``compensation_torque_W``                 3     cooperative control: the predicted arm reaction
+                                                the actuator cancels this period (N·m, in W)
+``trajectory_time_scale``                 1     ruckig's limits scaled by s (v), s² (a), s³ (j)
+                                                for the current move (1: as configured)
 ``end_effector_position_W``               3     p_WE (m, in W)
 ``distance_error``                        1     |p_WE - p_WT| (m)
 ``target_reachable``                      1     1 when the last target was reachable
@@ -66,12 +72,15 @@ from pydrake.systems.framework import (
     InputPort,
     OutputPort,
 )
-from pydrake.systems.primitives import MatrixGain, PassThrough, Saturation
+from pydrake.systems.primitives import Adder, Demultiplexer, MatrixGain, PassThrough, Saturation
 
+from saros_drake.arm_dynamics import ArmDynamics
 from saros_drake.config import InitialState, SarosConfig, validate_config
 from saros_drake.kinematics import rotation_from_attitude_angles
 from saros_drake.model import ChaserHandles, TargetHandles, add_chaser, add_target
 from saros_drake.systems.attitude_pid import AttitudePid
+from saros_drake.systems.joint_reference import make_joint_reference
+from saros_drake.systems.joint_reference import output_sizes as joint_reference_output_sizes
 from saros_drake.systems.joint_trajectory import JointTrajectoryGenerator
 from saros_drake.systems.monitors import ChaserMonitor
 
@@ -99,6 +108,9 @@ OUTPUT_NAMES = (
     "desired_joint_velocities",
     "desired_joint_accelerations",
     "joint_torques",
+    "joint_feedforward_torques",
+    "compensation_torque_W",
+    "trajectory_time_scale",
     "end_effector_position_W",
     "distance_error",
     "target_reachable",
@@ -180,9 +192,19 @@ def add_saros(
     attitude_pid = builder.AddNamedSystem(
         "attitude_pid", AttitudePid(config.attitude_control, chaser.satellite.index())
     )
+    attitude = config.attitude_control
+    feedforward = config.joint_servo.feedforward or attitude.cooperative
     joint_trajectory = builder.AddNamedSystem(
         "joint_trajectory",
-        JointTrajectoryGenerator(config.joint_trajectory, initial.joint_positions),
+        JointTrajectoryGenerator(
+            config.joint_trajectory,
+            initial.joint_positions,
+            dynamics=ArmDynamics(attitude.feedforward_model_error) if feedforward else None,
+            servo_feedforward=config.joint_servo.feedforward,
+            cooperative=attitude.cooperative,
+            feedforward_sampling=attitude.feedforward_sampling,
+            torque_budget=attitude.feedforward_torque_budget * np.asarray(attitude.torque_limit),
+        ),
     )
     monitor = builder.AddNamedSystem("monitor", ChaserMonitor(plant, chaser))
     target_fanout = builder.AddNamedSystem("target_position_W", PassThrough(3))
@@ -219,31 +241,59 @@ def add_saros(
         attitude_actuation.get_output_port(), plant.get_applied_generalized_force_input_port()
     )
 
-    # Arm: ruckig trajectory from the current pose (dynamic correction), then
-    # a continuous C++ PID servo clipped at the torque limit.
+    # Arm: ruckig trajectory from the current pose (dynamic correction), its
+    # plan between samples from the C++ reference, then a continuous C++ PID
+    # servo plus the model's feed-forward, clipped at the torque limit.
     builder.Connect(monitor.GetOutputPort("chaser_pose"), joint_trajectory.GetInputPort("X_WS"))
+    builder.Connect(
+        monitor.GetOutputPort("satellite_angular_velocity"),
+        joint_trajectory.GetInputPort("w_WS_S"),
+    )
+    builder.Connect(
+        attitude_pid.GetOutputPort("torque_W"), joint_trajectory.GetInputPort("actuator_torque_W")
+    )
     builder.Connect(
         target_fanout.get_output_port(), joint_trajectory.GetInputPort("target_position_W")
     )
+    if attitude.cooperative:
+        builder.Connect(
+            joint_trajectory.GetOutputPort("compensation_torque_S"),
+            attitude_pid.GetInputPort("compensation_torque_S"),
+        )
+    num_joints = len(chaser.joints)
+    reference = builder.AddNamedSystem("joint_reference", make_joint_reference(num_joints))
+    builder.Connect(joint_trajectory.GetOutputPort("reference_input"), reference.get_input_port())
+    reference_parts = builder.AddNamedSystem(
+        "joint_reference_parts", Demultiplexer(joint_reference_output_sizes(num_joints))
+    )
+    builder.Connect(reference.get_output_port(), reference_parts.get_input_port())
+    (desired_state, desired_q, desired_v, desired_a, feedforward_torque, reference_state) = (
+        reference_parts.get_output_port(i) for i in range(6)
+    )
+    builder.Connect(reference_state, joint_trajectory.GetInputPort("reference_state"))
+
     num_positions, num_velocities = plant.num_positions(), plant.num_velocities()
     num_states = num_positions + num_velocities
     q_rows = [joint.position_start() for joint in chaser.joints]
     v_rows = [num_positions + joint.velocity_start() for joint in chaser.joints]
-    joint_state = builder.AddNamedSystem(
-        "joint_state", MatrixGain(_selector(q_rows + v_rows, num_states))
-    )
-    builder.Connect(plant.get_state_output_port(), joint_state.get_input_port())
     servo_config = config.joint_servo
     servo = builder.AddNamedSystem(
-        "joint_servo", PidController(servo_config.kp, servo_config.ki, servo_config.kd)
+        "joint_servo",
+        PidController(
+            _selector(q_rows + v_rows, num_states),
+            servo_config.kp,
+            servo_config.ki,
+            servo_config.kd,
+        ),
     )
-    builder.Connect(joint_state.get_output_port(), servo.get_input_port_estimated_state())
-    builder.Connect(
-        joint_trajectory.GetOutputPort("desired_state"), servo.get_input_port_desired_state()
-    )
+    builder.Connect(plant.get_state_output_port(), servo.get_input_port_estimated_state())
+    builder.Connect(desired_state, servo.get_input_port_desired_state())
+    servo_sum = builder.AddNamedSystem("joint_servo_sum", Adder(2, num_joints))
+    builder.Connect(servo.get_output_port_control(), servo_sum.get_input_port(0))
+    builder.Connect(feedforward_torque, servo_sum.get_input_port(1))
     limit = np.asarray(servo_config.torque_limit, dtype=float)
     torque_limiter = builder.AddNamedSystem("joint_torque_limit", Saturation(-limit, limit))
-    builder.Connect(servo.get_output_port_control(), torque_limiter.get_input_port())
+    builder.Connect(servo_sum.get_output_port(), torque_limiter.get_input_port())
     builder.Connect(
         torque_limiter.get_output_port(), plant.get_actuation_input_port(chaser.model_instance)
     )
@@ -301,10 +351,13 @@ def add_saros(
         "joint_positions": joint_positions.get_output_port(),
         "joint_velocities": joint_rates.get_output_port(),
         "joint_accelerations": joint_accelerations.get_output_port(),
-        "desired_joint_positions": joint_trajectory.GetOutputPort("desired_positions"),
-        "desired_joint_velocities": joint_trajectory.GetOutputPort("desired_velocities"),
-        "desired_joint_accelerations": joint_trajectory.GetOutputPort("desired_accelerations"),
+        "desired_joint_positions": desired_q,
+        "desired_joint_velocities": desired_v,
+        "desired_joint_accelerations": desired_a,
         "joint_torques": torque_limiter.get_output_port(),
+        "joint_feedforward_torques": feedforward_torque,
+        "compensation_torque_W": joint_trajectory.GetOutputPort("compensation_torque_W"),
+        "trajectory_time_scale": joint_trajectory.GetOutputPort("time_scale"),
         "end_effector_position_W": monitor.GetOutputPort("end_effector_position_W"),
         "distance_error": monitor.GetOutputPort("distance_error"),
         "target_reachable": joint_trajectory.GetOutputPort("target_reachable"),

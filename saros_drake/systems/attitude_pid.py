@@ -6,6 +6,7 @@ the difference equation
 
     e_k        = log(R_SC)        R_SC = R_WSᵀ R_WC, the rotation vector in S
     u_k        = kp∘e_k + ki∘I_k − kd∘w_WS_S + feedforward_torque_S
+                 + compensation_torque_S
     torque_S_k = sat(u_k)         per axis, at ±torque_limit
     I_k+1      = clamp(I_k + T e_k on the unsaturated axes with
                        |e_k| <= integral_band, ±integral_limit)
@@ -59,6 +60,10 @@ class AttitudePid(LeafSystem):
     - ``enable`` (1): > 0.5 switches the satellite control (propulsion) on.
     - ``feedforward_torque_S`` (3, N·m, in S): optional; when it is not
       connected it counts as zero. It is added before the saturation.
+    - ``compensation_torque_S`` (3, N·m, in S): optional, the same; for
+      cooperative control the arm's predicted reaction to cancel over the
+      period that starts at the sample (the joint trajectory generator's
+      output of the same instant), apart from a user's feed-forward.
 
     Output ports, all computed from the discrete state alone (they change only
     at the samples, so the continuous integrator never calls back into
@@ -126,7 +131,10 @@ class AttitudePid(LeafSystem):
         self._w_WS_S = self.DeclareVectorInputPort("w_WS_S", 3)
         self._command = self.DeclareVectorInputPort("attitude_command", 3)
         self._enable = self.DeclareVectorInputPort("enable", 1)
-        self._feedforward = self.DeclareVectorInputPort("feedforward_torque_S", 3)
+        self._feedforwards = (
+            self.DeclareVectorInputPort("feedforward_torque_S", 3),
+            self.DeclareVectorInputPort("compensation_torque_S", 3),
+        )
 
         groups = [self.DeclareDiscreteState(size) for size in self.GROUP_SIZES]
         self.DeclarePeriodicDiscreteUpdateEvent(
@@ -165,10 +173,10 @@ class AttitudePid(LeafSystem):
         X_WS = self._X_WS.Eval(context)
         error = self.attitude_error(X_WS, self._command.Eval(context)).tolist()
         rate = self._w_WS_S.Eval(context).tolist()
-        if self._feedforward.HasValue(context):
-            feedforward = self._feedforward.Eval(context).tolist()
-        else:
-            feedforward = (0.0, 0.0, 0.0)
+        feedforward = [0.0, 0.0, 0.0]
+        for port in self._feedforwards:
+            if port.HasValue(context):
+                feedforward = [x + y for x, y in zip(feedforward, port.Eval(context), strict=True)]
         # Per axis, on Python floats (three numbers: cheaper than numpy).
         torque_S, next_integral = [], []
         for i, (e, w, ff, stored) in enumerate(

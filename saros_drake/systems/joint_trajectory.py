@@ -25,6 +25,16 @@ the rounding the check allows, at most 1e-10 rad). The velocity,
 acceleration and jerk limits hold because every step is one period of a
 ruckig trajectory that starts from the current desired state.
 
+Non-optimal profiles. When a joint's state lies exactly on its velocity
+limit, ruckig 0.19.4 may return a valid but longer, non-time-optimal
+profile (8.88 s instead of 5.73 s at t = 172.875 s of Simulation 5), and
+which one comes out flips on 1e-8 differences of its input. A plan is
+expected to be the continuation of the previous one (its duration one
+period shorter); one that is longer by more than ``_DURATION_SLACK`` is
+planned again from limits relaxed by ``_RELAXATION`` (relative), which moves
+the state off the limit, and the shorter plan is taken. The count is in the
+``replans`` state.
+
 Ruckig errors. The Python binding raises ``RuckigError`` rather than
 returning an error ``Result``. Time synchronisation fails in rare states
 (step 2); that period then moves each joint time-optimally on its own, and
@@ -35,11 +45,12 @@ limits) is a bug and raises ``RuntimeError``.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.math import RigidTransform
-from pydrake.systems.framework import LeafSystem
+from pydrake.systems.framework import LeafSystem, ValueProducer
 from ruckig import (
     ControlInterface,
     InputParameter,
@@ -50,7 +61,8 @@ from ruckig import (
     Trajectory,
 )
 
-from saros_drake.config import JointTrajectoryConfig
+from saros_drake.arm_dynamics import ArmDynamics
+from saros_drake.config import FEEDFORWARD_SAMPLINGS, JointTrajectoryConfig
 from saros_drake.kinematics import (
     ORTHONORMAL_TOLERANCE,
     ArmGeometry,
@@ -59,6 +71,7 @@ from saros_drake.kinematics import (
     inverse_kinematics_unchecked,
     target_in_arm_frame_unchecked,
 )
+from saros_drake.systems import joint_reference
 
 #: Joints of the TRR arm.
 NUM_JOINTS = 3
@@ -71,8 +84,20 @@ _POSITION_SLACK = 1e-10
 # The report's link lengths (Table 2.1); ArmGeometry is frozen, so sharing
 # one default instance is safe.
 _DEFAULT_GEOMETRY = ArmGeometry()
+# A plan longer than the continuation of the previous one by more than this
+# (s) is checked against a plan from relaxed limits (module docstring).
+_DURATION_SLACK = 1e-6
+_RELAXATION = 1e-9
+# Samples of a move's predicted reaction torque when its peak is checked
+# against the torque budget.
+_BUDGET_SAMPLES = 33
 # Results of Ruckig.calculate that mean "a trajectory was computed".
 _SUCCESS = (Result.Working, Result.Finished)
+
+
+def _optional(port, context) -> np.ndarray:
+    """A vector input's value, zero when it is not connected."""
+    return port.Eval(context) if port.HasValue(context) else np.zeros(port.size())
 
 
 def _limit_vector(config: JointTrajectoryConfig, name: str, *, positive: bool) -> np.ndarray:
@@ -84,6 +109,30 @@ def _limit_vector(config: JointTrajectoryConfig, name: str, *, positive: bool) -
     return array
 
 
+@dataclass(frozen=True)
+class _Limits:
+    """Ruckig's velocity, acceleration and jerk limits of one move."""
+
+    velocity: np.ndarray
+    acceleration: np.ndarray
+    jerk: np.ndarray
+
+    def scaled(self, factor: float) -> "_Limits":
+        # Time scaling by 1/factor: velocity ∝ factor, acceleration ∝
+        # factor², jerk ∝ factor³; the loads of the motion ∝ factor².
+        return _Limits(self.velocity * factor, self.acceleration * factor**2, self.jerk * factor**3)
+
+
+@dataclass(frozen=True)
+class _Plan:
+    """What one sample decides (the generator's plan cache): the discrete
+    state after the sample, group by group (None: unchanged), and the
+    reaction torque the attitude controller is to cancel over the period."""
+
+    groups: dict
+    compensation_S: np.ndarray
+
+
 class JointTrajectoryGenerator(LeafSystem):
     """Desired joint states that move the end effector to a target point.
 
@@ -92,35 +141,70 @@ class JointTrajectoryGenerator(LeafSystem):
     at the rising edge of ``enable`` when ``config.dynamic_correction`` is
     False), the inverse kinematics with workspace projection (on the torsion
     axis θ1 stays at its current desired value), the joint target clamped
-    into the joint limits, then one ruckig step (position interface, target
-    velocity and acceleration 0) from the desired state held in the Context.
-    When disabled, or when an input it needs is not finite (or X_WS is not a
-    proper rotation), it brakes to rest within the same limits (velocity
-    interface, target velocity 0); a bad input is counted, never raised. The
-    module docstring says how the position limits are kept.
+    into the joint limits, then one period of a ruckig trajectory (position
+    interface, target velocity and acceleration 0) from the planned state
+    held in the Context. When disabled, or when an input it needs is not
+    finite (or X_WS is not a proper rotation), it brakes to rest within the
+    same limits (velocity interface, target velocity 0); a bad input is
+    counted, never raised. The module docstring says how the position limits
+    are kept.
+
+    Between samples the servo follows the plan through the C++ reference of
+    :mod:`saros_drake.systems.joint_reference`: at every sample this system
+    writes that reference's input, the quintic from the planned state at
+    t_k to the one at t_k + T, and the feed-forward torque polynomial the
+    model (:class:`~saros_drake.arm_dynamics.ArmDynamics`) gives along it.
+
+    Cooperative control (``cooperative``): the ``compensation_torque_S``
+    output is the arm's reaction torque on the satellite that the planned
+    motion will cause over the coming period, as the attitude controller
+    must apply it to cancel it (its mean over the period, or with
+    ``feedforward_sampling`` = "start" its value at the period's start). A
+    move from rest whose predicted reaction would need more than
+    ``torque_budget`` (N·m per axis of S) is retimed: ruckig's limits are
+    scaled (velocity by s, acceleration s², jerk s³) for that move so that
+    its peak stays within the budget.
 
     Input ports:
 
     * ``target_position_W`` (3, m, in W): the target point p_WT.
     * ``X_WS`` (abstract RigidTransform): the measured satellite pose in W.
+    * ``w_WS_S`` (3, rad/s, in S): the measured satellite angular velocity
+      (optional: zero when unconnected).
+    * ``actuator_torque_W`` (3, N·m, in W): the attitude torque being
+      applied (optional: zero when unconnected).
     * ``enable`` (1): > 0.5 switches the robot on.
+    * ``reference_state`` (the reference's state size): the C++ reference's
+      state z, read at the samples (optional: zero when unconnected, so that
+      ``reference_input`` is then the polynomials' Taylor rows themselves).
 
-    Output ports, all computed from the discrete state only:
+    Output ports:
 
-    * ``desired_positions`` (3, rad): q_d.
-    * ``desired_velocities`` (3, rad/s): v_d.
-    * ``desired_accelerations`` (3, rad/s²): a_d.
-    * ``desired_state`` (6): [q_d, v_d], for Drake's PidController.
+    * ``desired_positions`` (3, rad), ``desired_velocities`` (3, rad/s),
+      ``desired_accelerations`` (3, rad/s²): the planned state at the end of
+      the current period (from the discrete state).
+    * ``reference_input`` (the reference's input size): the held input of
+      the C++ reference (from the discrete state).
+    * ``compensation_torque_S`` (3, N·m, in S): the torque to cancel over the
+      period that starts now (computed from the inputs at a sample; the
+      attitude controller samples it at the same instant). Zero unless
+      ``cooperative``.
+    * ``compensation_torque_W`` (3, N·m, in W): the same torque of the
+      current period, as held (from the discrete state: cheap to log).
+    * ``time_scale`` (1): the retiming factor s of the current move (1 =
+      ruckig's limits).
     * ``p_AT`` (3, m, in A): the target vector of the last update that ran
       the inverse kinematics.
     * ``target_reachable`` (1): 1.0 when that target was inside the workspace
       and its joint solution inside the joint limits, else 0.0.
     * ``rejected_inputs`` (1): the count below.
+    * ``replans`` (1): the count below.
 
     Discrete state (one group each, in this order):
 
-    * ``q_d`` (3, rad), ``v_d`` (3, rad/s), ``a_d`` (3, rad/s²): the desired
-      kinematic state, the state of record of the ruckig loop.
+    * ``q_d`` (3, rad), ``v_d`` (3, rad/s), ``a_d`` (3, rad/s²): the planned
+      kinematic state at the end of the current period, the state of record
+      of the ruckig loop.
     * ``p_AT`` (3, m, in A): the target vector last used; with
       ``dynamic_correction`` False it is the value frozen at the rising edge
       of ``enable`` (recomputed at every rising edge).
@@ -130,9 +214,19 @@ class JointTrajectoryGenerator(LeafSystem):
     * ``rejected_inputs`` (1): number of periods in which an input the
       update needed (``enable``; ``target_position_W`` and ``X_WS`` when they
       are read) was rejected.
+    * ``reference_input``: as the output port.
+    * ``compensation_W`` (3, N·m, in W): the compensation of the current
+      period (the controller's estimate of the attitude torque next time).
+    * ``time_scale`` (1): s, back to 1 when a move ends at rest.
+    * ``plan_duration`` (1, s): the time the plan computed at the last sample
+      needed to reach its goal from the start of the period (0 at rest).
+    * ``replans`` (1): samples at which ruckig's profile was not the
+      continuation of the previous one and a plan from limits relaxed by
+      1e-9 was taken instead (module docstring, "Non-optimal profiles").
 
     Initially q_d = ``initial_positions``, v_d = a_d = 0, p_AT = the end
-    effector there, not enabled, reachable 1.0, no rejected inputs.
+    effector there, not enabled, reachable 1.0, no rejected inputs, the
+    reference holding q_d, no compensation, s = 1.
 
     The system holds no ruckig object: each update builds its inputs from
     the discrete state and calls the offline ``calculate``, so two contexts
@@ -144,15 +238,23 @@ class JointTrajectoryGenerator(LeafSystem):
         config: JointTrajectoryConfig,
         initial_positions,
         geometry: ArmGeometry = _DEFAULT_GEOMETRY,
+        *,
+        dynamics: ArmDynamics | None = None,
+        servo_feedforward: bool = True,
+        cooperative: bool = False,
+        feedforward_sampling: str = "impulse",
+        torque_budget=None,
     ):
         super().__init__()
         period = float(config.period)
         if not (math.isfinite(period) and period > 0.0):
             raise ValueError(f"JointTrajectoryConfig.period must be > 0 s, got {period!r}")
         self._period = period
-        self._v_max = _limit_vector(config, "max_velocity", positive=True)
-        self._a_max = _limit_vector(config, "max_acceleration", positive=True)
-        self._j_max = _limit_vector(config, "max_jerk", positive=True)
+        self._limits = _Limits(
+            _limit_vector(config, "max_velocity", positive=True),
+            _limit_vector(config, "max_acceleration", positive=True),
+            _limit_vector(config, "max_jerk", positive=True),
+        )
         self._q_min = _limit_vector(config, "min_position", positive=False)
         self._q_max = _limit_vector(config, "max_position", positive=False)
         for index in range(NUM_JOINTS):
@@ -171,22 +273,47 @@ class JointTrajectoryGenerator(LeafSystem):
         # acceleration j_max τ and peak velocity j_max τ²; ruckig's
         # time-optimal move is no longer. Half a period leaves ruckig's
         # rounding of its duration far behind.
+        limits = self._limits
         tau = np.minimum.reduce(
             [
                 np.full(NUM_JOINTS, period / 8.0),
-                self._a_max / self._j_max,
-                np.sqrt(self._v_max / self._j_max),
+                limits.acceleration / limits.jerk,
+                np.sqrt(limits.velocity / limits.jerk),
             ]
         )
-        self._settle_distance = 2.0 * self._j_max * tau**3
+        self._settle_distance = 2.0 * limits.jerk * tau**3
         self._dynamic_correction = bool(config.dynamic_correction)
         self._geometry = geometry
+        self._dynamics = dynamics
+        self._servo_feedforward = bool(servo_feedforward)
+        if cooperative and dynamics is None:
+            raise ValueError("cooperative control needs the arm's dynamics model")
+        self._cooperative = bool(cooperative)
+        if feedforward_sampling not in FEEDFORWARD_SAMPLINGS:
+            raise ValueError(
+                f"feedforward_sampling = {feedforward_sampling!r} is not one of "
+                f"{list(FEEDFORWARD_SAMPLINGS)}"
+            )
+        self._impulse = feedforward_sampling == "impulse"
+        self._hermite = joint_reference.hermite_matrix(period)
+        # θ and θ̇ at mid-period, where the feed-forwards take the model.
+        rows = joint_reference.POSITION_DEGREE + 1
+        self._mid_position = joint_reference.taylor_weights(period / 2.0, rows)
+        self._mid_velocity = joint_reference.taylor_weights(period / 2.0, rows - 1)
+        self._torque_budget = (
+            None if torque_budget is None else as_finite_vector(torque_budget, "torque_budget")
+        )
 
         self._target_port = self.DeclareVectorInputPort("target_position_W", 3)
         self._pose_port = self.DeclareAbstractInputPort(
             "X_WS", AbstractValue.Make(RigidTransform())
         )
+        self._rate_port = self.DeclareVectorInputPort("w_WS_S", 3)
+        self._torque_port = self.DeclareVectorInputPort("actuator_torque_W", 3)
         self._enable_port = self.DeclareVectorInputPort("enable", 1)
+        self._reference_port = self.DeclareVectorInputPort(
+            "reference_state", joint_reference.state_size(NUM_JOINTS)
+        )
 
         zeros = np.zeros(NUM_JOINTS)
         self._q_index = self.DeclareDiscreteState(q0)
@@ -196,22 +323,43 @@ class JointTrajectoryGenerator(LeafSystem):
         self._enabled_index = self.DeclareDiscreteState([0.0])
         self._reachable_index = self.DeclareDiscreteState([1.0])
         self._rejected_index = self.DeclareDiscreteState([0.0])
+        # The reference holds q0 until the first sample (its state starts
+        # at zero, so w_0 = q0 is the whole polynomial).
+        initial_input = np.zeros(joint_reference.input_size(NUM_JOINTS))
+        initial_input[:NUM_JOINTS] = q0
+        self._input_index = self.DeclareDiscreteState(initial_input)
+        self._compensation_index = self.DeclareDiscreteState(zeros)
+        self._scale_index = self.DeclareDiscreteState([1.0])
+        self._duration_index = self.DeclareDiscreteState([0.0])
+        self._replans_index = self.DeclareDiscreteState([0.0])
         self.DeclarePeriodicDiscreteUpdateEvent(
             period_sec=period, offset_sec=0.0, update=self._update
+        )
+        self._plan = self.DeclareCacheEntry(
+            "the plan of the period that starts at this sample",
+            ValueProducer(
+                allocate=lambda: AbstractValue.Make(_Plan({}, np.zeros(3))),
+                calc=lambda context, value: value.set_value(self._calc_plan(context)),
+            ),
+            prerequisites_of_calc={self.all_sources_ticket()},
         )
 
         self.DeclareStateOutputPort("desired_positions", self._q_index)
         self.DeclareStateOutputPort("desired_velocities", self._v_index)
         self.DeclareStateOutputPort("desired_accelerations", self._a_index)
+        self.DeclareStateOutputPort("reference_input", self._input_index)
         self.DeclareVectorOutputPort(
-            "desired_state",
-            2 * NUM_JOINTS,
-            self._calc_desired_state,
-            prerequisites_of_calc={self.xd_ticket()},
+            "compensation_torque_S",
+            3,
+            lambda context, output: output.SetFromVector(self._plan.Eval(context).compensation_S),
+            prerequisites_of_calc={self._plan.ticket()},
         )
+        self.DeclareStateOutputPort("compensation_torque_W", self._compensation_index)
+        self.DeclareStateOutputPort("time_scale", self._scale_index)
         self.DeclareStateOutputPort("p_AT", self._p_AT_index)
         self.DeclareStateOutputPort("target_reachable", self._reachable_index)
         self.DeclareStateOutputPort("rejected_inputs", self._rejected_index)
+        self.DeclareStateOutputPort("replans", self._replans_index)
 
     # ----------------------------------------------------------- construction
 
@@ -235,17 +383,22 @@ class JointTrajectoryGenerator(LeafSystem):
         self.ValidateContext(context)
         return int(context.get_discrete_state(self._rejected_index).GetAtIndex(0))
 
-    # ------------------------------------------------------------- callbacks
+    def replans(self, context) -> int:
+        """The number of samples that replaced a non-optimal ruckig profile."""
+        self.ValidateContext(context)
+        return int(context.get_discrete_state(self._replans_index).GetAtIndex(0))
 
-    def _calc_desired_state(self, context, output):
-        q = context.get_discrete_state(self._q_index).get_value()
-        v = context.get_discrete_state(self._v_index).get_value()
-        output.SetFromVector(np.concatenate((q, v)))
+    # ------------------------------------------------------------- callbacks
 
     def _update(self, context, discrete_state):
         # Drake hands the handler a copy of the current discrete state, so
         # only the groups that change are written.
+        for index, value in self._plan.Eval(context).groups.items():
+            discrete_state.get_mutable_vector(index).SetFromVector(value)
+
+    def _calc_plan(self, context) -> _Plan:
         state = context.get_discrete_state()
+        groups = {}
         was_enabled = state.get_vector(self._enabled_index).GetAtIndex(0) > 0.5
         enable = float(self._enable_port.Eval(context)[0])
         p_AT, rejected = None, not math.isfinite(enable)
@@ -257,41 +410,119 @@ class JointTrajectoryGenerator(LeafSystem):
             rejected = p_AT is None
         if rejected:
             count = state.get_vector(self._rejected_index).GetAtIndex(0) + 1.0
-            discrete_state.get_mutable_vector(self._rejected_index).SetAtIndex(0, count)
+            groups[self._rejected_index] = [count]
         enabled = p_AT is not None
         if enabled != was_enabled:
-            discrete_state.get_mutable_vector(self._enabled_index).SetAtIndex(
-                0, 1.0 if enabled else 0.0
-            )
+            groups[self._enabled_index] = [1.0 if enabled else 0.0]
 
         q = state.get_vector(self._q_index).get_value()
         v = state.get_vector(self._v_index).get_value()
         a = state.get_vector(self._a_index).get_value()
+        scale = state.get_vector(self._scale_index).GetAtIndex(0)
+        previous_duration = state.get_vector(self._duration_index).GetAtIndex(0)
         at_rest = not (v.any() or a.any())
+        start = (q, v, a)
+        end, duration = start, 0.0
         if enabled:
-            discrete_state.get_mutable_vector(self._p_AT_index).SetFromVector(p_AT)
+            groups[self._p_AT_index] = p_AT
             goal, is_reachable = self._joint_goal(p_AT, q[0])
-            discrete_state.get_mutable_vector(self._reachable_index).SetAtIndex(
-                0, 1.0 if is_reachable else 0.0
-            )
+            groups[self._reachable_index] = [1.0 if is_reachable else 0.0]
             if at_rest and (np.abs(goal - q) <= self._settle_distance).all():
                 # From rest, a move this short ends within the period: the
                 # step lands on the goal at rest (what _move_step returns
                 # through _sample, without building a ruckig trajectory).
                 # Dynamic correction moves a held goal by ~1e-9 rad a period.
-                if not np.array_equal(q, goal):
-                    discrete_state.get_mutable_vector(self._q_index).SetFromVector(goal)
-                return
-            q, v, a = self._move_step(q, v, a, goal)
-        elif at_rest:
-            return  # nothing to brake
-        else:
-            q, v, a = self._brake_step(q, v, a)
-        discrete_state.get_mutable_vector(self._q_index).SetFromVector(q)
-        discrete_state.get_mutable_vector(self._v_index).SetFromVector(v)
-        discrete_state.get_mutable_vector(self._a_index).SetFromVector(a)
+                zeros = np.zeros(NUM_JOINTS)
+                end = (goal, zeros, zeros)
+            else:
+                if at_rest:
+                    scale = self._move_scale(context, q, goal)
+                end, duration, replanned = self._move_step(
+                    q, v, a, goal, self._limits.scaled(scale), previous_duration
+                )
+                if replanned:
+                    count = state.get_vector(self._replans_index).GetAtIndex(0) + 1.0
+                    groups[self._replans_index] = [count]
+        elif not at_rest:
+            end, duration = self._brake_step(q, v, a, self._limits.scaled(scale))
+        if not (end[1].any() or end[2].any()):
+            scale = 1.0  # the move ends at rest: the next one is planned anew
+        groups[self._scale_index] = [scale]
+        groups[self._duration_index] = [duration]
+        for index, value in zip((self._q_index, self._v_index, self._a_index), end, strict=True):
+            groups[index] = value
+        compensation_W = self._period_loads(context, start, end, groups)
+        groups[self._compensation_index] = compensation_W
+        R_WS = self._pose_port.Eval(context).rotation().matrix()
+        # Plain int keys: Drake copies cache values (deepcopy) with contexts.
+        groups = {int(index): np.asarray(value, dtype=float) for index, value in groups.items()}
+        return _Plan(groups, R_WS.T @ compensation_W)
 
     # ---------------------------------------------------------------- pieces
+
+    def _period_loads(self, context, start, end, groups) -> np.ndarray:
+        """Writes the reference's input for the period from ``start`` to
+        ``end`` into ``groups``; returns the compensation torque (W)."""
+        position = self._hermite @ np.concatenate([start, end])
+        torque = np.zeros((joint_reference.TORQUE_DEGREE + 1, NUM_JOINTS))
+        compensation_W = np.zeros(3)
+        # A period that starts and ends at rest (holding, or a settle of
+        # ~1e-9 rad) needs no model: its planned acceleration is ~0 and the
+        # servo's integral holds the arm.
+        moving = self._dynamics is not None and (
+            start[1].any() or start[2].any() or end[1].any() or end[2].any()
+        )
+        if moving:
+            maps = self._mid_period_maps(context, position)
+            if self._cooperative:
+                if self._impulse:
+                    # The mean acceleration of the period: its velocity change.
+                    theta_ddot = (end[1] - start[1]) / self._period
+                else:
+                    theta_ddot = start[2]
+                compensation_W = maps.reaction_torque_W(theta_ddot)
+                # This period's attitude torque: the new compensation plus
+                # the controller's own (feedback) part of the last period.
+                previous = context.get_discrete_state(self._compensation_index).get_value()
+                torque_W = _optional(self._torque_port, context) - previous + compensation_W
+            else:
+                torque_W = _optional(self._torque_port, context)
+            if self._servo_feedforward:
+                # τ_ff(τ) = M̃ θ̈_d(τ) + b + K τ_W: its Taylor rows are M̃
+                # times those of θ̈_d, plus the constant.
+                torque = position[2:] @ maps.joint_inertia.T
+                torque[0] += maps.joint_bias + maps.joint_per_torque_W @ torque_W
+        z = _optional(self._reference_port, context)
+        groups[self._input_index] = joint_reference.reference_inputs(position, torque, z)
+        return compensation_W
+
+    def _mid_period_maps(self, context, position_taylor):
+        X_WS = self._pose_port.Eval(context)
+        w_WS_W = X_WS.rotation().matrix() @ _optional(self._rate_port, context)
+        theta = self._mid_position @ position_taylor
+        theta_dot = self._mid_velocity @ position_taylor[1:]
+        return self._dynamics.load_maps(X_WS, w_WS_W, theta, theta_dot)
+
+    def _move_scale(self, context, q, goal) -> float:
+        """The retiming factor s for a cooperative move from rest at ``q`` to
+        ``goal``: 1 when its predicted reaction torque stays within the
+        budget, else the s that brings its peak down to the budget (the
+        loads of a time-scaled rest-to-rest motion scale with s²)."""
+        if not self._cooperative or self._torque_budget is None:
+            return 1.0
+        zeros = np.zeros(NUM_JOINTS)
+        move = self._trajectory(ControlInterface.Position, self._limits, q, zeros, zeros, goal)
+        if move is None:
+            return 1.0
+        X_WS = self._pose_port.Eval(context)
+        R_SW = X_WS.rotation().matrix().T
+        peak = np.zeros(3)
+        for t in np.linspace(0.0, move.duration, _BUDGET_SAMPLES):
+            theta, theta_dot, theta_ddot = (np.array(x) for x in move.at_time(t))
+            maps = self._dynamics.load_maps(X_WS, np.zeros(3), theta, theta_dot)
+            peak = np.maximum(peak, np.abs(R_SW @ maps.reaction_torque_W(theta_ddot)))
+        worst = float(np.max(peak / self._torque_budget))
+        return 1.0 if worst <= 1.0 else 1.0 / math.sqrt(worst)
 
     def _measured_target(self, context) -> np.ndarray | None:
         """p_AT from the current inputs, or None when they are not usable:
@@ -323,7 +554,7 @@ class JointTrajectoryGenerator(LeafSystem):
         return np.array(goal), reachable and goal == solution
 
     def _trajectory(
-        self, interface, q, v, a, goal=None, synchronization=Synchronization.No
+        self, interface, limits, q, v, a, goal=None, synchronization=Synchronization.No
     ) -> Trajectory | None:
         """A ruckig trajectory from (q, v, a) to rest (at ``goal`` for the
         position interface), or None when ruckig fails. Ruckig objects live
@@ -333,9 +564,9 @@ class JointTrajectoryGenerator(LeafSystem):
         inp.synchronization = synchronization
         # Limits in rad/s, rad/s², rad/s³ per joint. min/max_position stay at
         # ±inf: the community version ignores them (module docstring).
-        inp.max_velocity = self._v_max
-        inp.max_acceleration = self._a_max
-        inp.max_jerk = self._j_max
+        inp.max_velocity = limits.velocity
+        inp.max_acceleration = limits.acceleration
+        inp.max_jerk = limits.jerk
         inp.current_position = q
         inp.current_velocity = v
         inp.current_acceleration = a
@@ -361,8 +592,8 @@ class JointTrajectoryGenerator(LeafSystem):
             return np.array(end, dtype=float), zeros, zeros.copy()
         return tuple(np.array(x) for x in trajectory.at_time(self._period))
 
-    def _brake(self, q, v, a) -> Trajectory:
-        brake = self._trajectory(ControlInterface.Velocity, q, v, a)
+    def _brake(self, q, v, a, limits) -> Trajectory:
+        brake = self._trajectory(ControlInterface.Velocity, limits, q, v, a)
         if brake is None:
             # Finite state inside the limits, one joint at a time: a bug.
             raise RuntimeError(
@@ -370,31 +601,52 @@ class JointTrajectoryGenerator(LeafSystem):
             )
         return brake
 
-    def _brake_step(self, q, v, a):
+    def _brake_step(self, q, v, a, limits):
+        """One period of the brake, and the brake's duration."""
         if not (v.any() or a.any()):
-            return q, v, a  # at rest already: nothing to brake
-        return self._clipped(*self._sample(self._brake(q, v, a)))
+            return (q, v, a), 0.0  # at rest already: nothing to brake
+        brake = self._brake(q, v, a, limits)
+        return self._clipped(*self._sample(brake)), brake.duration
 
-    def _brake_stays_inside(self, q, v, a) -> bool:
-        return self._inside(self._brake(q, v, a).position_extrema)
+    def _brake_stays_inside(self, q, v, a, limits) -> bool:
+        return self._inside(self._brake(q, v, a, limits).position_extrema)
 
-    def _move_step(self, q, v, a, goal):
-        """One period towards ``goal``, or of the brake (module docstring)."""
+    def _move(self, q, v, a, goal, limits) -> Trajectory | None:
         # Time synchronisation (all joints arrive together) first. Its step 2
         # fails in rare states (16 of 72485 periods of random retargeting);
         # then each joint goes time-optimally on its own for this period.
         for synchronization in (Synchronization.Time, Synchronization.No):
-            move = self._trajectory(ControlInterface.Position, q, v, a, goal, synchronization)
+            move = self._trajectory(
+                ControlInterface.Position, limits, q, v, a, goal, synchronization
+            )
             if move is not None:
-                break
+                return move
+        return None
+
+    def _move_step(self, q, v, a, goal, limits, previous_duration):
+        """One period towards ``goal``, or of the brake (module docstring):
+        the state at its end, the plan's duration, and whether a
+        non-optimal profile was replaced."""
+        move = self._move(q, v, a, goal, limits)
+        replanned = False
+        expected = previous_duration - self._period
+        if move is not None and expected > 0.0 and move.duration > expected + _DURATION_SLACK:
+            # Longer than the continuation of the last plan: ruckig may have
+            # picked a non-optimal profile for a state on a limit (module
+            # docstring); a plan from barely relaxed limits finds the
+            # optimal one again.
+            relaxed = self._move(q, v, a, goal, limits.scaled(1.0 + _RELAXATION))
+            if relaxed is not None and relaxed.duration < move.duration - _DURATION_SLACK:
+                move, replanned = relaxed, True
         if move is not None:
             candidate = self._sample(move, goal)
             # A move whose whole path stays inside the limits needs no brake
             # check: the brake from any of its states is the shortest way to
             # rest and goes no further than the move itself does.
-            if self._inside(move.position_extrema) or self._brake_stays_inside(*candidate):
-                return self._clipped(*candidate)
-        return self._brake_step(q, v, a)
+            if self._inside(move.position_extrema) or self._brake_stays_inside(*candidate, limits):
+                return self._clipped(*candidate), move.duration, replanned
+        end, duration = self._brake_step(q, v, a, limits)
+        return end, duration, False
 
     def _inside(self, extrema) -> bool:
         return all(

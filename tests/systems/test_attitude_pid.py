@@ -124,6 +124,7 @@ def test_ports_and_state_layout():
         "attitude_command",
         "enable",
         "feedforward_torque_S",
+        "compensation_torque_S",
     ]
     names = [pid.get_output_port(i).get_name() for i in range(pid.num_output_ports())]
     assert names == ["torque_S", "torque_W", "spatial_force", "integral"]

@@ -156,10 +156,13 @@ def expected_goal(p_AT, theta1=0.0):
 def test_ports_and_initial_state():
     run = Run(p_WT_for([1.0, 0.5, 0.8]), q0=(0.1, 0.2, 0.3), enable=0.0)
     system = run.system
-    assert [system.get_input_port(i).get_name() for i in range(3)] == [
+    assert [system.get_input_port(i).get_name() for i in range(system.num_input_ports())] == [
         "target_position_W",
         "X_WS",
+        "w_WS_S",
+        "actuator_torque_W",
         "enable",
+        "reference_state",
     ]
     sizes = {
         system.get_output_port(i).get_name(): system.get_output_port(i).size()
@@ -169,12 +172,18 @@ def test_ports_and_initial_state():
         "desired_positions": 3,
         "desired_velocities": 3,
         "desired_accelerations": 3,
-        "desired_state": 6,
+        "reference_input": 30,
+        "compensation_torque_S": 3,
+        "compensation_torque_W": 3,
+        "time_scale": 1,
         "p_AT": 3,
         "target_reachable": 1,
         "rejected_inputs": 1,
+        "replans": 1,
     }
-    np.testing.assert_array_equal(run.output("desired_state"), [0.1, 0.2, 0.3, 0, 0, 0])
+    # The reference holds q0 until the first sample: w_0 = q0, the rest 0.
+    np.testing.assert_array_equal(run.output("reference_input")[:3], [0.1, 0.2, 0.3])
+    assert not run.output("reference_input")[3:].any()
     np.testing.assert_allclose(run.output("p_AT"), forward_kinematics([0.1, 0.2, 0.3]), atol=1e-15)
     # Outputs come from the discrete state only: no input is needed to read them.
     bare = system.CreateDefaultContext()
@@ -212,7 +221,7 @@ def test_reaches_ik_solution_of_reachable_target():
     np.testing.assert_allclose(forward_kinematics(run.q), p_AT, rtol=0, atol=1e-9)
     np.testing.assert_allclose(run.output("p_AT"), p_AT, rtol=0, atol=1e-12)
     assert run.output("target_reachable")[0] == 1.0
-    np.testing.assert_array_equal(run.output("desired_state"), np.concatenate([run.q, run.v]))
+    np.testing.assert_array_equal(run.output("desired_positions"), run.q)
     ratios = limit_ratios(run.log)
     assert ratios["v"] == pytest.approx(1.0) and ratios["a"] == pytest.approx(1.0)
     # Time-optimal: the longest joint move d (the elbow's, reaching full
@@ -384,7 +393,7 @@ def _make_diagram(config, q0, p_WT, X_WS):
     builder.Connect(target.get_output_port(), generator.GetInputPort("target_position_W"))
     builder.Connect(pose.get_output_port(), generator.GetInputPort("X_WS"))
     builder.Connect(enable.get_output_port(), generator.GetInputPort("enable"))
-    logger = LogVectorOutput(generator.GetOutputPort("desired_state"), builder, PERIOD)
+    logger = LogVectorOutput(generator.GetOutputPort("reference_input"), builder, PERIOD)
     return builder.Build(), logger
 
 
@@ -490,7 +499,8 @@ def test_a_ruckig_synchronisation_failure_does_not_stop_the_arm():
     rows = [np.concatenate([q, v, a])]
     for _ in range(400):
         # The generator's own step (private: no IK target lands exactly here).
-        rows.append(np.concatenate(system._move_step(*np.split(rows[-1], 3), goal)))
+        end, _, _ = system._move_step(*np.split(rows[-1], 3), goal, system._limits, 0.0)
+        rows.append(np.concatenate(end))
     log = np.array(rows)
     limit_ratios(log)
     np.testing.assert_allclose(log[-1], np.concatenate([goal, np.zeros(6)]), rtol=0, atol=1e-9)
@@ -509,7 +519,9 @@ def test_short_move_from_rest_lands_where_ruckig_lands():
     for _ in range(200):
         q = rng.uniform([-3.0, -0.4, 0.1], [3.0, 3.0, 3.0])
         goal = q + rng.uniform(-1.0, 1.0, 3) * settle
-        q_next, v_next, a_next = generator._move_step(q, zeros, zeros, goal)
+        (q_next, v_next, a_next), _, _ = generator._move_step(
+            q, zeros, zeros, goal, generator._limits, 0.0
+        )
         np.testing.assert_array_equal(q_next, goal)
         assert not v_next.any() and not a_next.any()
     # Through the update itself: at rest, a target whose joint solution is
