@@ -13,7 +13,7 @@ from saros_drake.systems.monitors import ChaserMonitor
 # The Python callbacks of the diagram's systems, by label.
 _CALLBACKS = {
     "attitude PID": (AttitudePid, ("_update",)),
-    "ruckig trajectory": (JointTrajectoryGenerator, ("_update", "_calc_desired_state")),
+    "ruckig trajectory": (JointTrajectoryGenerator, ("_update", "_calc_plan")),
     "monitors": (ChaserMonitor, ("_calc_satellite_state", "_calc_record", "derived_signals")),
 }
 

@@ -250,7 +250,8 @@ def add_saros(
         joint_trajectory.GetInputPort("w_WS_S"),
     )
     builder.Connect(
-        attitude_pid.GetOutputPort("torque_W"), joint_trajectory.GetInputPort("actuator_torque_W")
+        attitude_pid.GetOutputPort("feedback_torque_W"),
+        joint_trajectory.GetInputPort("feedback_torque_W"),
     )
     builder.Connect(
         target_fanout.get_output_port(), joint_trajectory.GetInputPort("target_position_W")

@@ -29,7 +29,7 @@ from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.math import SpatialForce
 from pydrake.multibody.plant import ExternallyAppliedSpatialForce
 from pydrake.multibody.tree import BodyIndex
-from pydrake.systems.framework import LeafSystem
+from pydrake.systems.framework import LeafSystem, ValueProducer
 
 from saros_drake.config import AttitudeControlConfig
 from saros_drake.kinematics import rotation_from_attitude_angles
@@ -83,6 +83,10 @@ class AttitudePid(LeafSystem):
       is the satellite's centre of mass (p_BoBq_B = 0). The attitude
       actuators never put a net force on the ensemble.
     - ``integral`` (3, rad·s): the integral of the error I, for monitoring.
+    - ``feedback_torque_W`` (3, N·m, in W): at a sample, the torque the law
+      itself will apply until the next one (saturated, without the
+      compensation); computed from the inputs of that instant (zero when
+      disabled). The joint feed-forward reads it.
 
     Discrete state, four groups (indices ``INTEGRAL``, ``ENABLED``,
     ``TORQUE_S``, ``TORQUE_W``), updated every ``config.period`` from t = 0:
@@ -131,14 +135,31 @@ class AttitudePid(LeafSystem):
         self._w_WS_S = self.DeclareVectorInputPort("w_WS_S", 3)
         self._command = self.DeclareVectorInputPort("attitude_command", 3)
         self._enable = self.DeclareVectorInputPort("enable", 1)
-        self._feedforwards = (
-            self.DeclareVectorInputPort("feedforward_torque_S", 3),
-            self.DeclareVectorInputPort("compensation_torque_S", 3),
-        )
+        self._feedforward = self.DeclareVectorInputPort("feedforward_torque_S", 3)
+        self._compensation = self.DeclareVectorInputPort("compensation_torque_S", 3)
 
         groups = [self.DeclareDiscreteState(size) for size in self.GROUP_SIZES]
         self.DeclarePeriodicDiscreteUpdateEvent(
             period_sec=self._period, offset_sec=0.0, update=self._update
+        )
+        # The law's own demand at this instant, without the compensation: the
+        # update adds that, and the joint trajectory generator reads the
+        # torque the law will apply over the coming period (its feed-forward
+        # needs it) while the compensation it computes is not yet known.
+        self._law = self.DeclareCacheEntry(
+            "the law's demand at this sample (without the compensation)",
+            ValueProducer(allocate=lambda: AbstractValue.Make(None), calc=self._calc_law),
+            prerequisites_of_calc={
+                self.input_port_ticket(port.get_index())
+                for port in (
+                    self._X_WS,
+                    self._w_WS_S,
+                    self._command,
+                    self._enable,
+                    self._feedforward,
+                )
+            }
+            | {self.xd_ticket()},
         )
 
         self.DeclareStateOutputPort("torque_S", groups[self.TORQUE_S])
@@ -150,6 +171,12 @@ class AttitudePid(LeafSystem):
             prerequisites_of_calc={self.discrete_state_ticket(groups[self.TORQUE_W])},
         )
         self.DeclareStateOutputPort("integral", groups[self.INTEGRAL])
+        self.DeclareVectorOutputPort(
+            "feedback_torque_W",
+            3,
+            self._calc_feedback_torque_W,
+            prerequisites_of_calc={self._law.ticket()},
+        )
 
     @property
     def period(self) -> float:
@@ -161,36 +188,61 @@ class AttitudePid(LeafSystem):
         R_WC = RotationMatrix(rotation_from_attitude_angles(attitude_command))
         return rotation_vector(X_WS.rotation().InvertAndCompose(R_WC))
 
-    def _update(self, context, discrete_state):
+    def _calc_law(self, context, value):
+        """(demand_S, integral, R_WS · sat(demand_S)) of this sample, or None
+        when disabled: the demand per axis without the compensation."""
         if not self._enable.Eval(context)[0] > 0.5:
-            for group, size in enumerate(self.GROUP_SIZES):
-                discrete_state.get_mutable_vector(group).SetFromVector(np.zeros(size))
+            value.set_value(None)
             return
         if context.get_discrete_state(self.ENABLED).GetAtIndex(0) > 0.5:
-            integral = context.get_discrete_state(self.INTEGRAL).get_value()
+            integral = context.get_discrete_state(self.INTEGRAL).get_value().tolist()
         else:
-            integral = np.zeros(3)  # rising edge: reset
+            integral = [0.0, 0.0, 0.0]  # rising edge: reset
         X_WS = self._X_WS.Eval(context)
         error = self.attitude_error(X_WS, self._command.Eval(context)).tolist()
         rate = self._w_WS_S.Eval(context).tolist()
-        feedforward = [0.0, 0.0, 0.0]
-        for port in self._feedforwards:
-            if port.HasValue(context):
-                feedforward = [x + y for x, y in zip(feedforward, port.Eval(context), strict=True)]
+        if self._feedforward.HasValue(context):
+            feedforward = self._feedforward.Eval(context).tolist()
+        else:
+            feedforward = (0.0, 0.0, 0.0)
         # Per axis, on Python floats (three numbers: cheaper than numpy).
-        torque_S, next_integral = [], []
-        for i, (e, w, ff, stored) in enumerate(
-            zip(error, rate, feedforward, integral.tolist(), strict=True)
-        ):
+        demand = [
+            self._kp[i] * e + self._ki[i] * stored - self._kd[i] * w + ff
+            for i, (e, w, ff, stored) in enumerate(
+                zip(error, rate, feedforward, integral, strict=True)
+            )
+        ]
+        R_WS = X_WS.rotation().matrix()
+        value.set_value((demand, error, integral, R_WS, R_WS @ self._saturated(demand)))
+
+    def _calc_feedback_torque_W(self, context, output):
+        law = self._law.Eval(context)
+        output.SetFromVector(np.zeros(3) if law is None else law[4])
+
+    def _saturated(self, demand):
+        return [
+            min(max(u, -limit), limit) for u, limit in zip(demand, self._torque_limit, strict=True)
+        ]
+
+    def _update(self, context, discrete_state):
+        law = self._law.Eval(context)
+        if law is None:
+            for group, size in enumerate(self.GROUP_SIZES):
+                discrete_state.get_mutable_vector(group).SetFromVector(np.zeros(size))
+            return
+        demand, error, integral, R_WS, _ = law
+        if self._compensation.HasValue(context):
+            demand = [u + c for u, c in zip(demand, self._compensation.Eval(context), strict=True)]
+        torque_S = self._saturated(demand)
+        next_integral = []
+        for i, (u, e, stored) in enumerate(zip(demand, error, integral, strict=True)):
             limit = self._torque_limit[i]
-            demand = self._kp[i] * e + self._ki[i] * stored - self._kd[i] * w + ff
-            torque_S.append(min(max(demand, -limit), limit))
             # Conditional integration: an axis saturated in the direction of
             # its error does not integrate (anti-windup), nor one whose error
             # is outside the band.
             winding = (
-                (demand > limit and e > 0.0)
-                or (demand < -limit and e < 0.0)
+                (u > limit and e > 0.0)
+                or (u < -limit and e < 0.0)
                 or abs(e) > self._integral_band[i]
             )
             stored = stored if winding else stored + self._period * e
@@ -199,9 +251,7 @@ class AttitudePid(LeafSystem):
         discrete_state.get_mutable_vector(self.INTEGRAL).SetFromVector(next_integral)
         discrete_state.get_mutable_vector(self.ENABLED).SetAtIndex(0, 1.0)
         discrete_state.get_mutable_vector(self.TORQUE_S).SetFromVector(torque_S)
-        discrete_state.get_mutable_vector(self.TORQUE_W).SetFromVector(
-            X_WS.rotation().matrix() @ torque_S
-        )
+        discrete_state.get_mutable_vector(self.TORQUE_W).SetFromVector(R_WS @ torque_S)
 
     def _calc_spatial_force(self, context, output):
         torque_W = context.get_discrete_state(self.TORQUE_W).get_value()

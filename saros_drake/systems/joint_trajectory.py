@@ -88,6 +88,10 @@ _DEFAULT_GEOMETRY = ArmGeometry()
 # (s) is checked against a plan from relaxed limits (module docstring).
 _DURATION_SLACK = 1e-6
 _RELAXATION = 1e-9
+# Satellite rate (rad/s) and attitude torque (N·m) below which an arm at rest
+# gets no feed-forward (see _period_loads).
+_HOLD_RATE = 1e-3
+_HOLD_TORQUE = 0.1
 # Samples of a move's predicted reaction torque when its peak is checked
 # against the torque budget.
 _BUDGET_SAMPLES = 33
@@ -117,7 +121,7 @@ class _Limits:
     acceleration: np.ndarray
     jerk: np.ndarray
 
-    def scaled(self, factor: float) -> "_Limits":
+    def scaled(self, factor: float) -> _Limits:
         # Time scaling by 1/factor: velocity ∝ factor, acceleration ∝
         # factor², jerk ∝ factor³; the loads of the motion ∝ factor².
         return _Limits(self.velocity * factor, self.acceleration * factor**2, self.jerk * factor**3)
@@ -171,8 +175,10 @@ class JointTrajectoryGenerator(LeafSystem):
     * ``X_WS`` (abstract RigidTransform): the measured satellite pose in W.
     * ``w_WS_S`` (3, rad/s, in S): the measured satellite angular velocity
       (optional: zero when unconnected).
-    * ``actuator_torque_W`` (3, N·m, in W): the attitude torque being
-      applied (optional: zero when unconnected).
+    * ``feedback_torque_W`` (3, N·m, in W): the attitude torque the
+      attitude controller's own law applies over the coming period, read at
+      the same sample (optional: zero when unconnected). With cooperative
+      control the compensation is added to it.
     * ``enable`` (1): > 0.5 switches the robot on.
     * ``reference_state`` (the reference's state size): the C++ reference's
       state z, read at the samples (optional: zero when unconnected, so that
@@ -216,7 +222,7 @@ class JointTrajectoryGenerator(LeafSystem):
       are read) was rejected.
     * ``reference_input``: as the output port.
     * ``compensation_W`` (3, N·m, in W): the compensation of the current
-      period (the controller's estimate of the attitude torque next time).
+      period, as the ``compensation_torque_W`` output.
     * ``time_scale`` (1): s, back to 1 when a move ends at rest.
     * ``plan_duration`` (1, s): the time the plan computed at the last sample
       needed to reach its goal from the start of the period (0 at rest).
@@ -309,7 +315,7 @@ class JointTrajectoryGenerator(LeafSystem):
             "X_WS", AbstractValue.Make(RigidTransform())
         )
         self._rate_port = self.DeclareVectorInputPort("w_WS_S", 3)
-        self._torque_port = self.DeclareVectorInputPort("actuator_torque_W", 3)
+        self._torque_port = self.DeclareVectorInputPort("feedback_torque_W", 3)
         self._enable_port = self.DeclareVectorInputPort("enable", 1)
         self._reference_port = self.DeclareVectorInputPort(
             "reference_state", joint_reference.state_size(NUM_JOINTS)
@@ -466,11 +472,17 @@ class JointTrajectoryGenerator(LeafSystem):
         position = self._hermite @ np.concatenate([start, end])
         torque = np.zeros((joint_reference.TORQUE_DEGREE + 1, NUM_JOINTS))
         compensation_W = np.zeros(3)
-        # A period that starts and ends at rest (holding, or a settle of
-        # ~1e-9 rad) needs no model: its planned acceleration is ~0 and the
-        # servo's integral holds the arm.
+        # A period that starts and ends at rest needs the model only while
+        # the satellite turns or its actuator pushes: that is what moves an
+        # arm held at rest (a slew). Below these the feed-forward would be
+        # < 0.01 N·m, which the servo's integral takes.
         moving = self._dynamics is not None and (
-            start[1].any() or start[2].any() or end[1].any() or end[2].any()
+            start[1].any()
+            or start[2].any()
+            or end[1].any()
+            or end[2].any()
+            or np.abs(_optional(self._rate_port, context)).max() > _HOLD_RATE
+            or np.abs(_optional(self._torque_port, context)).max() > _HOLD_TORQUE
         )
         if moving:
             maps = self._mid_period_maps(context, position)
@@ -481,12 +493,9 @@ class JointTrajectoryGenerator(LeafSystem):
                 else:
                     theta_ddot = start[2]
                 compensation_W = maps.reaction_torque_W(theta_ddot)
-                # This period's attitude torque: the new compensation plus
-                # the controller's own (feedback) part of the last period.
-                previous = context.get_discrete_state(self._compensation_index).get_value()
-                torque_W = _optional(self._torque_port, context) - previous + compensation_W
-            else:
-                torque_W = _optional(self._torque_port, context)
+            # This period's attitude torque: the law's own and the
+            # compensation (the budget keeps their sum below saturation).
+            torque_W = _optional(self._torque_port, context) + compensation_W
             if self._servo_feedforward:
                 # τ_ff(τ) = M̃ θ̈_d(τ) + b + K τ_W: its Taylor rows are M̃
                 # times those of θ̈_d, plus the constant.

@@ -127,14 +127,19 @@ def test_ports_and_state_layout():
         "compensation_torque_S",
     ]
     names = [pid.get_output_port(i).get_name() for i in range(pid.num_output_ports())]
-    assert names == ["torque_S", "torque_W", "spatial_force", "integral"]
+    assert names == ["torque_S", "torque_W", "spatial_force", "integral", "feedback_torque_W"]
     assert context.num_discrete_state_groups() == 4
     assert [context.get_discrete_state(i).size() for i in range(4)] == [3, 1, 3, 3]
     assert pid.period == 1.0 / 16.0
-    # Outputs come from the discrete state alone: no direct feedthrough.
+    # The held outputs come from the discrete state alone: no direct
+    # feedthrough. The law's own torque of this instant depends on every
+    # input but the compensation (which is computed from it).
+    feedback = pid.GetOutputPort("feedback_torque_W").get_index()
+    compensation = pid.GetInputPort("compensation_torque_S").get_index()
     for i in range(pid.num_input_ports()):
         for j in range(pid.num_output_ports()):
-            assert not pid.HasDirectFeedthrough(i, j)
+            expected = j == feedback and i != compensation
+            assert pid.HasDirectFeedthrough(i, j) == expected, (i, j)
     timing = pid.GetUniquePeriodicDiscreteUpdateAttribute()
     assert (timing.period_sec(), timing.offset_sec()) == (1.0 / 16.0, 0.0)
 
@@ -315,6 +320,39 @@ def test_feedforward_unconnected_is_zero_and_connected_adds():
     _fix(pid4, context4, command=angles_C, w=w, ff=[100.0, -100.0, 0.0])
     x = _update(pid4, context4)
     np.testing.assert_array_equal(x[4:6], [20.0, -20.0])
+
+
+def test_compensation_adds_before_saturation_and_feedback_torque_excludes_it():
+    """The cooperative compensation is added like a feed-forward (before the
+    saturation); ``feedback_torque_W`` is, at the same instant, what the law
+    alone will apply: R_WS sat(demand) without the compensation."""
+    X_WS = RigidTransform(RotationMatrix.MakeZRotation(0.4), [1.0, 2.0, 3.0])
+    angles_C = np.array([0.02, -0.01, 0.03])
+    w = np.array([0.001, 0.0, -0.002])
+    pid, context = _system()
+    _fix(pid, context, X_WS=X_WS, command=angles_C, w=w)
+    feedback_W = pid.GetOutputPort("feedback_torque_W").Eval(context).copy()
+    without = _update(pid, context)
+    # Without compensation the held torque is exactly the law's own.
+    np.testing.assert_allclose(without[7:10], feedback_W, rtol=0, atol=1e-15)
+    compensation = np.array([0.5, -1.0, 30.0])
+    pid2, context2 = _system()
+    _fix(pid2, context2, X_WS=X_WS, command=angles_C, w=w)
+    pid2.GetInputPort("compensation_torque_S").FixValue(context2, compensation)
+    np.testing.assert_array_equal(
+        pid2.GetOutputPort("feedback_torque_W").Eval(context2), feedback_W
+    )
+    with_compensation = _update(pid2, context2)
+    expected_S = np.clip(without[4:7] + compensation, -20.0, 20.0)
+    np.testing.assert_allclose(with_compensation[4:7], expected_S, rtol=1e-12, atol=1e-14)
+    assert with_compensation[6] == 20.0  # saturated with it
+    np.testing.assert_allclose(
+        with_compensation[7:10], X_WS.rotation().matrix() @ expected_S, rtol=1e-12, atol=1e-14
+    )
+    # Disabled: the law demands nothing.
+    pid3, context3 = _system()
+    _fix(pid3, context3, X_WS=X_WS, command=angles_C, w=w, enable=0.0)
+    assert not pid3.GetOutputPort("feedback_torque_W").Eval(context3).any()
 
 
 def test_spatial_force_is_pure_torque_in_W_at_body_origin():

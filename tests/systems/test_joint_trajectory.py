@@ -160,7 +160,7 @@ def test_ports_and_initial_state():
         "target_position_W",
         "X_WS",
         "w_WS_S",
-        "actuator_torque_W",
+        "feedback_torque_W",
         "enable",
         "reference_state",
     ]
