@@ -33,12 +33,14 @@ import numpy as np
 from pydrake.systems.primitives import LinearSystem
 
 #: The LinearSystem's state is this times z. Its states are polynomials of
-#: time that RK3's weights (Simpson's rule) integrate within ~1e-7 of exact
-#: over a whole period, and the generator reads them back every period; but
-#: the step-size control judges them by its lower-order estimate, which
-#: overstates their error a thousandfold (about h³ y^(5) / 12 for the
-#: acceleration-level state). Scaled down, they no longer set the step: the
-#: plant's states do.
+#: time that RK3 integrates exactly up to their cubic terms; the quintic's
+#: higher terms (the snap and crackle of a jerk-limited plan) leave ~1e-11
+#: rad in a period, and the generator reads the state back every period.
+#: But the step-size control judges these states by its lower-order
+#: estimate, which overstates their error by orders of magnitude (about
+#: h³ y^(5) / 12 for the acceleration-level state): left unscaled, they set
+#: a step of ~7 ms (Test 6: 13.4k steps instead of 2.4k). Scaled down, they
+#: no longer set the step: the plant's states do.
 STATE_SCALE = 1e-4
 #: Degree of the position polynomial of a period (quintic Hermite).
 POSITION_DEGREE = 5
