@@ -114,8 +114,9 @@ class ArmDynamics:
         rhs = np.empty((3, 4))
         rhs[:, :3] = M[v, joints]
         rhs[:, 3] = C_arm[v]
-        M_wv = M[w, v]
-        reaction = M_wv @ np.linalg.solve(M[v, v], rhs)
+        # The CoM rows' block is the total mass times the identity (every
+        # body moves with the base's translation).
+        reaction = M[w, v] @ (rhs / M[3, 3])
         return ArmLoadMaps(
             joint_inertia,
             joint_bias,

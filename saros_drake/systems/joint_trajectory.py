@@ -30,7 +30,7 @@ limit, ruckig 0.19.4 may return a valid but longer, non-time-optimal
 profile (8.88 s instead of 5.73 s at t = 172.875 s of Simulation 5), and
 which one comes out flips on 1e-8 differences of its input. A plan is
 expected to be the continuation of the previous one (its duration one
-period shorter); one that is longer by more than ``_DURATION_SLACK`` is
+period shorter); one that is longer by more than ``_DURATION_SLACK`` (50 ms) is
 planned again from limits relaxed by ``_RELAXATION`` (relative), which moves
 the state off the limit, and the shorter plan is taken. The count is in the
 ``replans`` state.
@@ -85,8 +85,10 @@ _POSITION_SLACK = 1e-10
 # one default instance is safe.
 _DEFAULT_GEOMETRY = ArmGeometry()
 # A plan longer than the continuation of the previous one by more than this
-# (s) is checked against a plan from relaxed limits (module docstring).
-_DURATION_SLACK = 1e-6
+# (s) is checked against a plan from relaxed limits (module docstring). The
+# non-optimal profiles are seconds longer; dynamic correction moves the goal
+# and with it the duration by a few ms per period.
+_DURATION_SLACK = 0.05
 _RELAXATION = 1e-9
 # Satellite rate (rad/s) and attitude torque (N·m) below which an arm at rest
 # gets no feed-forward (see _period_loads).
