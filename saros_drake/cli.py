@@ -59,6 +59,16 @@ class ProgressBar:
         self._stream.flush()
 
 
+def _duration(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a number of seconds, got {text!r}") from None
+    if not (math.isfinite(value) and value > 0.0):
+        raise argparse.ArgumentTypeError(f"must be a finite number > 0 s, got {text!r}")
+    return value
+
+
 def _realtime_rate(text: str) -> float:
     try:
         value = float(text)
@@ -132,19 +142,56 @@ def _run(args) -> int:
     return EXIT_OK if result.passed else EXIT_CRITERIA_FAILED
 
 
+#: The options of ``saros hil`` that set a field of the link (dest, field).
+_LINK_OPTIONS = {
+    "epos": "epos_address",
+    "listen": "listen_address",
+    "peer": "peer",
+    "interface": "interface",
+    "key_file": "key_file",
+}
+
+
 def _hil(args) -> int:
     from saros_drake.config import ConfigError
-    from saros_drake.hil.run import run_hil, timing_markdown, write_timing_csv
+    from saros_drake.hil.diagram import HilLink
+    from saros_drake.hil.run import hil_config, run_hil, timing_markdown, write_timing_csv
     from saros_drake.outputs.protocol import ProtocolExtras
     from saros_drake.outputs.run_files import default_run_dir, write_run_files
 
+    # Everything is checked before anything is sent: the scenario, each
+    # option (named in the error), the output directory; the link's
+    # addresses are resolved and its sockets bound.
     try:
-        hil = run_hil(args.scenario, epos=args.epos, listen=args.listen, duration=args.duration)
+        config = hil_config(args.scenario, duration=args.duration)
     except ConfigError as error:
         print(f"saros hil: error: {error}", file=sys.stderr)
         return EXIT_BAD_INPUT
+    names = {}
+    for dest, name in _LINK_OPTIONS.items():
+        value = getattr(args, dest)
+        if value is not None:
+            setattr(config.hil, name, value)
+            names[name] = "--" + dest.replace("_", "-")
+    out_dir = Path(args.out) if args.out else default_run_dir(f"hil-{config.scenario.name}")
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        print(
+            f"saros hil: error: --out {str(out_dir)!r}: cannot create it ({error.strerror})",
+            file=sys.stderr,
+        )
+        return EXIT_BAD_INPUT
+    try:
+        link = HilLink.open(config, names)
+    except ConfigError as error:
+        print(f"saros hil: error: {error}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    try:
+        hil = run_hil(config, link=link)
+    finally:
+        link.close()
     result = hil.result
-    out_dir = Path(args.out) if args.out else default_run_dir(f"hil-{result.config.scenario.name}")
     extras = ProtocolExtras(
         sections={"Real time and the EPOS link": timing_markdown(hil)},
         remarks=f"HIL run against {result.config.hil.epos_address}",
@@ -158,12 +205,6 @@ def _hil(args) -> int:
         f"(protocol {files['protocol'].name}, timing.csv)"
     )
     return EXIT_OK if result.passed else EXIT_CRITERIA_FAILED
-
-
-def _epos_mock(args) -> int:
-    from saros_drake.hil.epos_mock import main as mock_main
-
-    return mock_main(args.mock_args)
 
 
 def _list(args) -> int:
@@ -258,8 +299,9 @@ def build_parser() -> argparse.ArgumentParser:
             "Run a scenario at real-time rate 1.0, streaming the chaser state to EPOS at "
             "250 Hz and taking target states back; writes the run's files plus timing.csv."
         ),
-        epilog="Exit codes: 0 all criteria passed, 1 a criterion failed or the run aborted, "
-        "2 bad input.",
+        epilog="Exit codes: 0 all criteria passed, 1 a criterion failed, the run aborted or "
+        "no target state from the facility was ever accepted (open loop), 2 bad input "
+        "(checked before anything is sent).",
     )
     hil.add_argument(
         "scenario",
@@ -268,16 +310,36 @@ def build_parser() -> argparse.ArgumentParser:
         help="shipped scenario name or YAML path (default: test6)",
     )
     hil.add_argument(
-        "--epos", required=True, metavar="HOST:PORT", help="where chaser states are sent"
+        "--epos",
+        metavar="HOST:PORT",
+        help="where chaser states are sent (default: hil.epos_address, 127.0.0.1:25000)",
     )
     hil.add_argument(
         "--listen",
         metavar="HOST:PORT",
-        help="where target states are received (default: the scenario's, 127.0.0.1:25001)",
+        help="receive target states on a socket of their own (default: on the socket "
+        "chaser states are sent from, so the facility answers to the sender, as with RSI)",
+    )
+    hil.add_argument(
+        "--peer",
+        metavar="HOST[:PORT]",
+        help="the only sender of target states accepted (default: exactly --epos; "
+        "HOST alone: any port of that host)",
+    )
+    hil.add_argument(
+        "--interface",
+        metavar="HOST",
+        help="local address every socket binds to (default: hil.interface, 127.0.0.1)",
+    )
+    hil.add_argument(
+        "--key-file",
+        metavar="FILE",
+        help="shared secret (>= 32 bytes): sign and check every datagram with HMAC-SHA256; "
+        "give saros epos-mock the same file",
     )
     hil.add_argument(
         "--duration",
-        type=float,
+        type=_duration,
         metavar="S",
         help="stop after S simulated seconds (default: the scenario's)",
     )
@@ -285,13 +347,11 @@ def build_parser() -> argparse.ArgumentParser:
     hil.add_argument("--no-replay", action="store_true", help="do not write replay.html")
     hil.set_defaults(handler=_hil)
 
-    mock = commands.add_parser(
-        "epos-mock",
-        help="emulate the EPOS facility on loopback (see saros epos-mock --help)",
-        add_help=False,
+    # Listed here for 'saros --help'; its arguments are the emulator's own
+    # parser's (main hands them over before this parser sees them).
+    commands.add_parser(
+        "epos-mock", help="emulate the EPOS facility on loopback (see saros epos-mock --help)"
     )
-    mock.add_argument("mock_args", nargs=argparse.REMAINDER)
-    mock.set_defaults(handler=_epos_mock)
 
     listing = commands.add_parser("list", help="list the shipped scenarios")
     listing.set_defaults(handler=_list)
@@ -345,6 +405,10 @@ def main(argv: list[str] | None = None) -> int:
         "--help",
     }:
         argv = ["run", *argv]
+    if argv[0] == "epos-mock":
+        from saros_drake.hil.epos_mock import main as mock_main
+
+        return mock_main(argv[1:])
     args = parser.parse_args(argv)
     return args.handler(args)
 

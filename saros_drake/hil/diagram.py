@@ -1,41 +1,110 @@
 """The HIL diagram: SAROS with the EPOS link, under the same port names."""
 
-from dataclasses import dataclass
+import socket
+from collections.abc import Mapping
+from dataclasses import dataclass, field
 
 from pydrake.geometry import Meshcat
 from pydrake.systems.framework import DiagramBuilder, InputPort, OutputPort
 from pydrake.systems.primitives import Adder, PassThrough
 
-from saros_drake.config import SarosConfig, parse_address
+from saros_drake.config import ConfigError, SarosConfig
 from saros_drake.diagram import INPUT_NAMES, OUTPUT_NAMES, Saros, add_saros, build_exported
+from saros_drake.hil.auth import Signer, load_key
 from saros_drake.hil.publisher import EposPublisher, LinkFlags
-from saros_drake.hil.receiver import EposReceiver
+from saros_drake.hil.receiver import AlertPrinter, EposReceiver, LinkRules
 from saros_drake.hil.safety import SafetySupervisor
-from saros_drake.hil.sockets import UdpReceiver, UdpSender
+from saros_drake.hil.sockets import UdpReceiver, UdpSender, bind_udp, check_route, resolve_address
 
 
 @dataclass
 class HilLink:
-    """The sockets and flags of one HIL run (the outside world)."""
+    """The outside world of one HIL run: the sockets (the receiver may share
+    the sender's), the resolved peer, the key, the link's status flags and
+    the printer of the receiver's alerts."""
 
     sender: UdpSender
     receiver: UdpReceiver
     flags: LinkFlags
+    #: The only sender accepted: (IPv4 address, port), port None = any.
+    peer: tuple[str, int | None]
+    key: bytes | None = None
+    alerts: AlertPrinter = field(default_factory=AlertPrinter)
 
     @classmethod
-    def open(cls, config: SarosConfig) -> "HilLink":
-        """Sockets from ``config.hil``: send to epos_address, listen on
-        listen_address."""
+    def open(cls, config: SarosConfig, names: Mapping[str, str] | None = None) -> "HilLink":
+        """The link ``config.hil`` describes, every address resolved and
+        every socket bound on ``hil.interface`` before anything is sent.
+
+        By default (``listen_address`` empty) target states are received on
+        the socket chaser states are sent from, and only from exactly
+        ``epos_address``.
+
+        Args:
+            names: how to name a field in an error (``{"epos_address":
+                "--epos"}`` for a command-line option); ``hil.<field>``
+                otherwise.
+
+        Raises:
+            ConfigError: naming the field (or option) and its value.
+        """
         hil = config.hil
+        names = {name: f"hil.{name}" for name in _LINK_FIELDS} | dict(names or {})
+
+        def resolve(name: str, **kwargs):
+            return resolve_address(getattr(hil, name), names[name], **kwargs)
+
+        epos = resolve("epos_address")
+        interface, port = resolve("interface", port_required=False)
+        if port is not None:
+            raise ConfigError(f"{names['interface']} = {hil.interface!r}: an interface has no port")
+        peer = resolve("peer", port_required=False) if hil.peer else epos
+        listen = resolve("listen_address", port_zero=True) if hil.listen_address else None
+        key = None
+        if hil.key_file:
+            try:
+                key = load_key(hil.key_file)
+            except ValueError as error:
+                raise ConfigError(f"{names['key_file']}: {error}") from None
+        try:
+            check_route(interface, epos)
+        except OSError as error:
+            raise ConfigError(
+                f"{names['epos_address']} = {hil.epos_address!r} cannot be reached from "
+                f"{names['interface']} = {hil.interface!r} ({error.strerror or error}); "
+                "name the interface of the facility's network"
+            ) from None
+
+        def bind(name: str, address) -> socket.socket:
+            try:
+                return bind_udp(address)
+            except OSError as error:
+                raise ConfigError(
+                    f"{names[name]} = {getattr(hil, name)!r}: cannot bind "
+                    f"({error.strerror or error})"
+                ) from None
+
+        send_socket = bind("interface", (interface, 0))
+        try:
+            receive_socket = bind("listen_address", listen) if listen else send_socket
+        except ConfigError:
+            send_socket.close()
+            raise
         return cls(
-            sender=UdpSender(parse_address(hil.epos_address, "hil.epos_address")),
-            receiver=UdpReceiver(parse_address(hil.listen_address, "hil.listen_address")),
+            sender=UdpSender(epos, sock=send_socket, signer=Signer(key) if key else None),
+            receiver=UdpReceiver(sock=receive_socket),
             flags=LinkFlags(),
+            peer=peer,
+            key=key,
         )
 
     def close(self) -> None:
         self.sender.close()
         self.receiver.close()
+
+
+#: The fields of HilConfig that HilLink.open reads.
+_LINK_FIELDS = ("epos_address", "interface", "listen_address", "peer", "key_file")
 
 
 @dataclass(frozen=True)
@@ -88,7 +157,13 @@ def add_hil_saros(
     period = 1.0 / config.hil.rate
     receiver = builder.AddNamedSystem(
         "epos_receiver",
-        EposReceiver(config.hil, link.receiver, initial_target_W=saros.handle_position_W),
+        EposReceiver(
+            config.hil,
+            link.receiver,
+            initial_target_W=saros.handle_position_W,
+            rules=LinkRules.from_config(config.hil, link.peer, link.key),
+            alerts=link.alerts,
+        ),
     )
     supervisor = builder.AddNamedSystem("safety", SafetySupervisor(period))
     publisher = builder.AddNamedSystem(

@@ -1,7 +1,7 @@
 """EPOS 2.0 facility emulator: the other end of the HIL link, as a separate process.
 
-    python -m saros_drake.hil.epos_mock --listen 127.0.0.1:25000 --rate 50
-    saros epos-mock --listen 127.0.0.1:25000 --drop 10 --duration 5
+    saros epos-mock                      # on 127.0.0.1:25000, answers to its peer
+    saros epos-mock --listen 127.0.0.1:0 --rate 100 --drop 10 --duration 5
 
 It receives CHASER_STATE datagrams (``saros_drake.hil.wire``, version 1) on
 one UDP socket, moves an emulated robot towards the commanded chaser pose
@@ -22,6 +22,10 @@ peer (none are sent before it is known). All times are ``time.monotonic()``
 own time is ``t = monotonic − start_time``; ``start_time`` is printed with the
 statistics. The loop is a ``select`` on the non-blocking socket with a
 timeout of at most 1 ms: it never busy-spins.
+
+With ``--key-file FILE`` (the shared secret ``saros hil --key-file`` has),
+every datagram is signed and checked as ``saros_drake.hil.auth`` describes:
+the peer is then the first sender of a *signed*, fresh chaser state.
 
 Emulated robot (the facility's KUKA robot carrying the chaser mock-up)
 --------------------------------------------------------------------
@@ -85,7 +89,8 @@ order drop, corrupt, duplicate, reorder, delay ("matches" = k divisible by N).
 * ``--drop N``: target state k is not sent (its sequence number is used, so
   the receiver sees a gap).
 * ``--corrupt N``: byte 40 of the packed datagram (inside p_FT) is XORed with
-  0xFF after packing; the receiver's ``unpack`` raises kind ``"crc"``.
+  0xFF after packing; the receiver's ``unpack`` raises kind ``"crc"`` (with
+  ``--key-file``, the datagram was signed first: a ``"signature"`` error).
 * ``--duplicate N``: the datagram is sent twice, back to back.
 * ``--reorder N``: the datagram is held and sent right after the next target
   state that goes out (swapped with it, so the receiver sees the sequence go
@@ -110,8 +115,11 @@ Statistics (stdout at exit, one ``key: value`` per line, in this order)
 ``received`` (datagrams on the listen socket) = ``accepted`` + ``rejected``;
 ``rejected_<kind>`` for the wire kinds (size, magic, version, type, crc,
 field, non_finite), ``rejected_unexpected_type`` (a well-formed TARGET_STATE
-sent to the emulator) and ``rejected_foreign`` (any datagram from another
-address once the peer is known; checked first). Chaser stream (accepted
+sent to the emulator), ``rejected_foreign`` (any datagram from another
+address once the peer is known; checked first), and with ``--key-file``
+``rejected_signature`` (a tag that does not match) and ``rejected_replayed``
+(a signing timestamp not newer than the newest accepted one, or, for the
+first, more than a minute from the wall clock). Chaser stream (accepted
 datagrams, window of 4096 sequence numbers): ``sequence_gaps`` (forward jumps
 by more than 1), ``sequence_skipped`` (numbers jumped over),
 ``sequence_lost`` (skipped and never received later), ``duplicates``,
@@ -160,6 +168,7 @@ from pathlib import Path
 
 import numpy as np
 
+from saros_drake.hil.auth import Signer, fresh, load_key, verify, wall_stamp
 from saros_drake.hil.wire import (
     REJECTION_KINDS,
     ChaserState,
@@ -178,7 +187,7 @@ EXIT_BAD_INPUT = 2
 Address = tuple[str, int]
 
 #: Every rejection kind the emulator counts, in the order they are printed.
-MOCK_REJECTION_KINDS = (*REJECTION_KINDS, "unexpected_type", "foreign")
+MOCK_REJECTION_KINDS = (*REJECTION_KINDS, "unexpected_type", "foreign", "signature", "replayed")
 #: Every fault kind, in the order they are printed (and, but for silent, applied).
 FAULT_KINDS = ("drop", "corrupt", "duplicate", "reorder", "delay", "silent")
 #: The byte ``--corrupt`` flips (inside p_FT, so the header still parses).
@@ -348,6 +357,7 @@ class MockOptions:
     log: Path | None = field(default_factory=_default_log)  # CSV; None: no log
     duration: float | None = None  # s; None: until stopped
     quiet: bool = False  # no messages on stderr (the statistics still go to stdout)
+    key: bytes | None = None  # --key-file: sign and check every datagram (saros_drake.hil.auth)
     drop: int = 0
     corrupt: int = 0
     duplicate: int = 0
@@ -714,6 +724,8 @@ class _Emulator:
         self.reorder_held: bytes | None = None
         self.delayed: deque[tuple[float, bytes]] = deque()  # (due, datagram), due ascending
         self.target = np.array(options.target, dtype=float)
+        self.signer = Signer(options.key) if options.key is not None else None
+        self.newest_stamp: int | None = None  # of the newest accepted signed datagram
         self.start_time = 0.0
 
     # -- sending ----------------------------------------------------------
@@ -755,6 +767,10 @@ class _Emulator:
             measured_quaternion_FS=robot.q_FS if robot.valid else np.array([1.0, 0, 0, 0]),
         )
         datagram = pack(message)
+        if self.signer is not None:
+            # Signed first: a fault on the wire (--corrupt) then breaks the
+            # signature, as a real one would.
+            datagram = self.signer(datagram)
         self.sequence = next_sequence(self.sequence)
         s.target_states += 1
         k = s.target_states
@@ -795,22 +811,35 @@ class _Emulator:
 
     # -- receiving --------------------------------------------------------
 
+    def _newer(self, stamp: int) -> bool:
+        """Whether a signing timestamp may be accepted: newer than the
+        newest accepted one, or, for the first, fresh."""
+        if self.newest_stamp is None:
+            return fresh(stamp, wall_stamp())
+        return stamp > self.newest_stamp
+
     def _receive(self, data: bytes, sender: Address, t: float) -> None:
         s, robot = self.stats, self.robot
         robot.advance(t)
         s.received += 1
-        message, kind = None, None
+        message, kind, stamp = None, None, 0
+        key = self.options.key
         try:
-            message = unpack(data)
+            # With a key, the signature is checked before any field is read.
+            body, stamp = verify(key, data) if key is not None else (data, 0)
+            message = unpack(body)
         except WireError as error:
             kind = error.kind
         if s.peer is not None and sender != s.peer:
             kind = "foreign"
         elif kind is None and not isinstance(message, ChaserState):
             kind = "unexpected_type"
+        elif kind is None and key is not None and not self._newer(stamp):
+            kind = "replayed"
         event = ""
         if kind is None:
             s.accepted += 1
+            self.newest_stamp = stamp
             if s.peer is None:
                 s.peer = sender
                 if s.reply is None:
@@ -1017,6 +1046,13 @@ def _delay(text: str) -> tuple[int, float]:
     return _every(every), _non_negative(seconds)
 
 
+def _key(text: str) -> bytes:
+    try:
+        return load_key(text)
+    except ValueError as error:
+        raise argparse.ArgumentTypeError(str(error)) from None
+
+
 def _point(text: str) -> tuple[float, float, float]:
     cells = text.split(",")
     try:
@@ -1120,6 +1156,13 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="no messages on stderr (the statistics still go to stdout)",
     )
+    net.add_argument(
+        "--key-file",
+        type=_key,
+        metavar="FILE",
+        help="shared secret (>= 32 bytes, the one saros hil --key-file has): sign and check "
+        "every datagram with HMAC-SHA256",
+    )
     faults = parser.add_argument_group("faults on the target states (every Nth, counted)")
     faults.add_argument("--drop", type=_every, default=0, metavar="N", help="drop every Nth")
     faults.add_argument(
@@ -1175,6 +1218,7 @@ def options_from_args(args: argparse.Namespace) -> MockOptions:
         log=args.log,
         duration=args.duration,
         quiet=args.quiet,
+        key=args.key_file,
         drop=args.drop,
         corrupt=args.corrupt,
         duplicate=args.duplicate,

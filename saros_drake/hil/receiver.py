@@ -1,30 +1,62 @@
-"""The EPOS receiver: target states from the facility, validated and counted."""
+"""The EPOS receiver: target states from the facility, validated and counted.
+
+What the receiver trusts, in the order it checks (``judge``, a pure
+function of the state, the datagram, its sender and the wall clock):
+
+1. the sender: only the configured peer, address and port (or any port of
+   the peer's host when the port is left open): else ``foreign``;
+2. with a key, the signature (``saros_drake.hil.auth``), before any field
+   is read: else ``signature``;
+3. the wire format (``saros_drake.hil.wire.unpack``): its own kinds;
+4. the message type: a target state, else ``wrong_message``;
+5. the facility: the target point inside the target robot's workspace box,
+   else ``outside_workspace``;
+6. the sequence number against an anti-replay window of 64 (``duplicate``,
+   ``out_of_order``); a number more than 64 ahead of the newest or behind
+   the window is a jump (a restarted facility, or someone else's frame): it
+   is accepted only as the third of three consecutive numbers whose send
+   times increase and whose points are consistent with each other, and
+   until then counted as ``sequence_jump``; each costs O(1) time and memory
+   whatever its size;
+7. with a key, the signing timestamp: newer than the newest accepted one
+   (and, for a stream's first datagram, within a minute of the wall clock),
+   else ``replayed``;
+8. the motion: the point may have moved at most ``target_max_speed`` times
+   the send time elapsed since the newest accepted one (plus 1 mm of
+   measurement noise), else ``too_fast``.
+
+Only a datagram that passes all of them is acted on. Every datagram is
+counted exactly once: accepted + rejected = received.
+"""
 
 import dataclasses
 import math
+import sys
 from dataclasses import dataclass, field
 
 import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import LeafSystem
 
-from saros_drake.config import HilConfig, parse_address
-from saros_drake.hil.sockets import UdpReceiver
+from saros_drake.config import HilConfig
+from saros_drake.hil.auth import SignatureError, fresh, verify, wall_stamp
 from saros_drake.hil.wire import (
     MessageType,
     Status,
     TargetState,
     WireError,
+    next_sequence,
     sequence_delta,
     unpack,
 )
 from saros_drake.kinematics import rotation_from_attitude_angles
 
 #: Every way a datagram is rejected, in the order of the ``rejections``
-#: output. The wire format's own kinds first, then the link's: a sender
-#: other than the configured peer, a chaser state sent to the wrong end,
-#: and the anti-replay window's three kinds.
+#: output: the sender, the signature, the wire format's own kinds, then the
+#: content (type, workspace), the anti-replay window and the motion.
 REJECTION_KINDS = (
+    "foreign",
+    "signature",
     "size",
     "magic",
     "version",
@@ -32,16 +64,92 @@ REJECTION_KINDS = (
     "crc",
     "non_finite",
     "field",
-    "foreign",
     "wrong_message",
+    "outside_workspace",
     "duplicate",
     "out_of_order",
+    "sequence_jump",
     "replayed",
+    "too_fast",
 )
 #: Sequence numbers within this many of the newest accepted one are
-#: remembered: an old one inside the window is a duplicate or out of order,
-#: older than the window it is a replay.
+#: remembered: an old one inside the window is a duplicate or out of order;
+#: a step further ahead, or older than the window, is a jump.
 REPLAY_WINDOW = 64
+#: A jump is accepted at the last of this many consecutive, consistent
+#: sequence numbers.
+RESYNC_FRAMES = 3
+#: Measurement noise allowed on top of the speed limit (m).
+POSITION_TOLERANCE = 1e-3
+#: Lines reported at most; then one saying that more were suppressed.
+MAX_ALERTS = 50
+#: Distinct foreign senders reported at most (each one once).
+MAX_FOREIGN_REPORTED = 5
+#: How often the alerts are printed (s of simulated time): at once for a
+#: person, and no Python call in every 4 ms cycle.
+ALERT_PERIOD = 0.1
+
+Address = tuple[str, int]
+
+#: What to check, by the kind that rejected every datagram of a silence.
+_HINTS = {
+    "foreign": "the facility's address and port (--epos, --peer)",
+    "signature": "that both ends use the same --key-file (or neither)",
+    "size": "the wire version and that both ends use a key, or neither",
+    "version": "the wire version of both ends",
+    "wrong_message": "that the facility, not another saros, answers",
+    "outside_workspace": "hil.p_FW and hil.target_workspace_min_F/max_F",
+    "too_fast": "hil.target_max_speed and the facility's target data",
+    "sequence_jump": "the facility's sequence numbers",
+    "replayed": "the clocks of both hosts (within a minute) and the key",
+}
+
+
+@dataclass(frozen=True)
+class LinkRules:
+    """What the receiver checks against: resolved before the run."""
+
+    #: The only sender accepted: (IPv4 address, port), port None = any.
+    peer: tuple[str, int | None]
+    #: The shared secret, or None for an unauthenticated link.
+    key: bytes | None
+    #: The target robot's workspace in F (m) and its speed limit (m/s).
+    low_F: np.ndarray
+    high_F: np.ndarray
+    max_speed: float
+
+    @classmethod
+    def from_config(
+        cls, config: HilConfig, peer: tuple[str, int | None], key: bytes | None = None
+    ) -> "LinkRules":
+        return cls(
+            peer=peer,
+            key=key,
+            low_F=np.asarray(config.target_workspace_min_F, dtype=float),
+            high_F=np.asarray(config.target_workspace_max_F, dtype=float),
+            max_speed=float(config.target_max_speed),
+        )
+
+    def from_peer(self, address: Address) -> bool:
+        host, port = self.peer
+        return address[0] == host and (port is None or address[1] == port)
+
+
+def peer_text(peer: tuple[str, int | None]) -> str:
+    """A peer as HOST:PORT, or "HOST (any port)"."""
+    host, port = peer
+    return f"{host}:{port}" if port is not None else f"{host} (any port)"
+
+
+@dataclass(frozen=True)
+class Candidate:
+    """The run of consecutive sequence numbers a jump is waiting on."""
+
+    sequence: int
+    count: int
+    p_FT: np.ndarray
+    send_time: float
+    stamp: int
 
 
 @dataclass
@@ -55,25 +163,154 @@ class ReceiverState:
     seen: int = 0
     #: Simulated time (s) of the newest accepted datagram.
     received_at: float = -math.inf
+    #: The sender's send time (s, its clock) and, with a key, the signing
+    #: timestamp (µs) of the newest accepted datagram.
+    send_time: float = math.nan
+    stamp: int = 0
+    #: A jump under way (None: none).
+    candidate: Candidate | None = None
     accepted: int = 0
     #: Sequence numbers skipped and not (yet) seen: datagrams lost on the way.
     lost: int = 0
+    #: Jumps accepted (a restarted facility).
+    resynchronized: int = 0
     rejected: dict[str, int] = field(default_factory=lambda: dict.fromkeys(REJECTION_KINDS, 0))
+    #: What was reported, one line each, in order (the printer prints each
+    #: once; the protocol lists them).
+    alerts: tuple[str, ...] = ()
+    #: Foreign senders already reported.
+    foreign_reported: tuple[Address, ...] = ()
+    #: Whether the current silence (no valid target state for
+    #: ``first_target_timeout``) is reported, and the rejection counts when
+    #: the last valid one arrived (to say what came instead).
+    silence_reported: bool = False
+    rejected_mark: tuple[int, ...] = (0,) * len(REJECTION_KINDS)
 
     def copy(self) -> "ReceiverState":
         return dataclasses.replace(self, p_FT=self.p_FT.copy(), rejected=dict(self.rejected))
+
+
+def _plausible(p_FT, send_time: float, p_ref, send_time_ref: float, max_speed: float) -> bool:
+    """Whether the point can have moved from p_ref to p_FT in the send time
+    between them at ``max_speed`` (plus the measurement noise)."""
+    elapsed = max(send_time - send_time_ref, 0.0)
+    reach = max_speed * elapsed + POSITION_TOLERANCE
+    return float(np.linalg.norm(np.subtract(p_FT, p_ref))) <= reach
+
+
+def judge(state: ReceiverState, rules: LinkRules, datagram, address, now: float, wall: int):
+    """None when ``datagram`` from ``address`` is accepted (and folded into
+    ``state``, simulated time ``now``, wall clock ``wall`` in µs), else the
+    kind of rejection (``state`` may then hold a jump's candidate)."""
+    if not rules.from_peer(address):
+        return "foreign"
+    stamp = 0
+    if rules.key is not None:
+        try:
+            datagram, stamp = verify(rules.key, datagram)
+        except SignatureError:
+            return "signature"
+    try:
+        message = unpack(datagram)
+    except WireError as error:
+        return error.kind
+    if message.message_type != MessageType.TARGET_STATE:
+        return "wrong_message"
+    assert isinstance(message, TargetState)
+    p_FT = message.p_FT
+    if not (np.all(p_FT >= rules.low_F) and np.all(p_FT <= rules.high_F)):
+        return "outside_workspace"
+    sequence, send_time = message.sequence, message.send_time
+    keyed = rules.key is not None
+    if state.newest is None:
+        if keyed and not fresh(stamp, wall):
+            return "replayed"
+        return _accept(state, message, stamp, now, all_seen=True)
+    age = sequence_delta(state.newest, sequence)
+    if 0 <= age < REPLAY_WINDOW:  # not newer, inside the window
+        if state.seen >> age & 1:
+            return "duplicate"
+        # Late, not lost: counted once as out of order, and marked seen so
+        # that a copy of it is a duplicate.
+        state.seen |= 1 << age
+        state.lost -= 1
+        return "out_of_order"
+    if keyed and stamp <= state.stamp:
+        return "replayed"
+    ahead = -age
+    if 0 < ahead <= REPLAY_WINDOW:
+        if not _plausible(p_FT, send_time, state.p_FT, state.send_time, rules.max_speed):
+            return "too_fast"
+        state.lost += ahead - 1
+        state.seen = ((state.seen << ahead) | 1) & ((1 << REPLAY_WINDOW) - 1)
+        return _accept(state, message, stamp, now)
+    # A jump: the window moves only at the end of a consistent run.
+    previous = state.candidate
+    consistent = (
+        previous is not None
+        and sequence == next_sequence(previous.sequence)
+        and send_time > previous.send_time
+        and (not keyed or stamp > previous.stamp)
+        and _plausible(p_FT, send_time, previous.p_FT, previous.send_time, rules.max_speed)
+    )
+    if keyed and not fresh(stamp, wall):
+        consistent = False
+    count = previous.count + 1 if consistent else 1
+    if count < RESYNC_FRAMES:
+        state.candidate = Candidate(sequence, count, p_FT, send_time, stamp)
+        return "sequence_jump"
+    state.resynchronized += 1
+    return _accept(state, message, stamp, now, all_seen=True)
+
+
+def _accept(state, message: TargetState, stamp: int, now: float, *, all_seen=False) -> None:
+    if all_seen:
+        # A stream's first number (or the first after a jump): the numbers
+        # before it belong to no stream we know, so none of them counts as
+        # lost or out of order later.
+        state.seen = (1 << REPLAY_WINDOW) - 1
+    state.newest = message.sequence
+    state.p_FT = np.array(message.p_FT, dtype=float)
+    state.received_at = now
+    state.send_time = message.send_time
+    state.stamp = stamp
+    state.candidate = None
+    state.accepted += 1
+    return None
+
+
+class AlertPrinter:
+    """Prints each of the receiver's alerts once, on one line of stderr.
+
+    How many it has printed is outside-world bookkeeping (like a sender's
+    counters); the alerts themselves are the receiver's state.
+    """
+
+    def __init__(self, prefix: str = "saros hil: ", stream=None):
+        self._prefix = prefix
+        self._stream = stream  # None: sys.stderr when printing (capturable)
+        self.printed = 0
+
+    def report(self, alerts: tuple[str, ...]) -> None:
+        stream = self._stream or sys.stderr
+        for text in alerts[self.printed :]:
+            print(self._prefix + text, file=stream, flush=True)
+        self.printed = len(alerts)
 
 
 class EposReceiver(LeafSystem):
     """Takes target states from the facility, keeps the newest valid one.
 
     Every cycle (1/``rate`` s of simulated time) an unrestricted update
-    drains the injected socket. A datagram is accepted only if it comes from
-    the configured peer, decodes (magic, version, type, size, CRC, finite
-    fields), is a target state, and its sequence number is newer than any
-    accepted before (an anti-replay window of 64: an old number inside it is
-    a duplicate or out of order, older is a replay). Every other datagram is
-    rejected and counted by kind; accepted + rejected = received.
+    drains the injected socket and judges each datagram (``judge``, see the
+    module docstring); every datagram not accepted is counted by kind.
+
+    It also says at once when the loop is open: no valid target state for
+    ``first_target_timeout`` s since the start or since the last one, or a
+    sender other than the peer talking, each becomes one line in the
+    ``alerts`` of the state (what happened and what to check) that a
+    publish event every ``ALERT_PERIOD`` hands to the injected
+    :class:`AlertPrinter`.
 
     Output ports:
         target_position_W: vector(3), the newest valid target point in W,
@@ -89,21 +326,32 @@ class EposReceiver(LeafSystem):
     Abstract state: :class:`ReceiverState`.
     """
 
-    def __init__(self, config: HilConfig, socket: UdpReceiver, initial_target_W):
+    def __init__(
+        self,
+        config: HilConfig,
+        socket,
+        initial_target_W,
+        *,
+        rules: LinkRules,
+        alerts: AlertPrinter | None = None,
+        wall_clock=None,
+    ):
         super().__init__()
         self._period = 1.0 / float(config.rate)
         self._socket = socket
+        self._rules = rules
         self._timeout = float(config.stale_timeout)
+        self._silence = float(config.first_target_timeout)
+        self._printer = alerts
+        self._wall = wall_clock or wall_stamp
         R_FW = rotation_from_attitude_angles(config.attitude_FW)
         self._R_WF = R_FW.T
         self._p_FW = np.asarray(config.p_FW, dtype=float)
-        if config.peer:
-            self._peer = parse_address(config.peer, "hil.peer", port_required=False)
-        else:
-            self._peer = (parse_address(config.epos_address, "hil.epos_address")[0], None)
         p_FT0 = R_FW @ np.asarray(initial_target_W, dtype=float) + self._p_FW
         self._state_index = self.DeclareAbstractState(AbstractValue.Make(ReceiverState(p_FT=p_FT0)))
         self.DeclarePeriodicUnrestrictedUpdateEvent(self._period, 0.0, self._update)
+        if alerts is not None:
+            self.DeclarePeriodicPublishEvent(ALERT_PERIOD, 0.0, self._print_alerts)
         state = {self.abstract_state_ticket(self._state_index)}
         self.DeclareVectorOutputPort(
             "target_position_W", 3, lambda c, o: o.SetFromVector(self._p_WT(c)), state
@@ -152,51 +400,82 @@ class EposReceiver(LeafSystem):
         """A copy of the state, from this system's context."""
         return self._get(context).copy()
 
-    def _from_peer(self, address) -> bool:
-        host, port = self._peer
-        return address[0] == host and (port is None or address[1] == port)
+    def _print_alerts(self, context):
+        self._printer.report(self._get(context).alerts)
 
     def _update(self, context, state):
         current = self._get(context).copy()
+        now = context.get_time()
+        wall = self._wall()
+        accepted = current.accepted
+        alerts = []
         for datagram, address in self._socket.receive():
-            kind = self._judge(current, datagram, address, context.get_time())
+            kind = judge(current, self._rules, datagram, address, now, wall)
             if kind is None:
-                current.accepted += 1
-            else:
-                current.rejected[kind] += 1
+                continue
+            current.rejected[kind] += 1
+            if kind == "foreign" and address not in current.foreign_reported:
+                if len(current.foreign_reported) < MAX_FOREIGN_REPORTED:
+                    current.foreign_reported += (address,)
+                    alerts.append(self._foreign_text(address, now))
+        if current.accepted > accepted:
+            if current.silence_reported:
+                alerts.append(f"t = {now:.3f} s: valid target states again, the loop is closed")
+            current.silence_reported = False
+            current.rejected_mark = tuple(current.rejected[k] for k in REJECTION_KINDS)
+        else:
+            since = current.received_at if current.accepted else 0.0
+            if not current.silence_reported and now - since >= self._silence:
+                current.silence_reported = True
+                alerts.append(self._silence_text(current, since, now))
+        if alerts:
+            current.alerts = _bounded(current.alerts, alerts)
         state.get_mutable_abstract_state(self._state_index).set_value(current)
 
-    def _judge(self, current: ReceiverState, datagram: bytes, address, now: float):
-        """None when ``datagram`` is accepted (and folded into ``current``),
-        else the kind of rejection."""
-        if not self._from_peer(address):
-            return "foreign"
-        try:
-            message = unpack(datagram)
-        except WireError as error:
-            return error.kind if error.kind in REJECTION_KINDS else "field"
-        if message.message_type != MessageType.TARGET_STATE:
-            return "wrong_message"
-        assert isinstance(message, TargetState)
-        sequence = message.sequence
-        if current.newest is not None:
-            age = sequence_delta(current.newest, sequence)
-            if age >= 0:  # not newer
-                if age >= REPLAY_WINDOW:
-                    return "replayed"
-                if current.seen >> age & 1:
-                    return "duplicate"
-                # Late, not lost: counted once as out of order, and marked
-                # seen so that a copy of it is a duplicate.
-                current.seen |= 1 << age
-                current.lost -= 1
-                return "out_of_order"
-            shift = -age
-            current.lost += shift - 1
-            current.seen = ((current.seen << shift) | 1) & ((1 << REPLAY_WINDOW) - 1)
+    def _foreign_text(self, address: Address, now: float) -> str:
+        peer_host = self._rules.peer[0]
+        hint = (
+            f"if that is the facility answering from another port, give --peer {peer_host}"
+            if address[0] == peer_host
+            else "check --epos and --peer, or who else sends to this host"
+        )
+        return (
+            f"t = {now:.3f} s: datagrams from {address[0]}:{address[1]} are rejected, "
+            f"the configured peer is {peer_text(self._rules.peer)}; {hint}"
+        )
+
+    def _silence_text(self, current: ReceiverState, since: float, now: float) -> str:
+        local = "{}:{}".format(*self._socket.address[:2])
+        start = "the start" if not current.accepted else f"t = {since:.3f} s"
+        came = {
+            kind: current.rejected[kind] - mark
+            for kind, mark in zip(REJECTION_KINDS, current.rejected_mark, strict=True)
+            if current.rejected[kind] > mark
+        }
+        if came:
+            counts = ", ".join(f"{kind} {n}" for kind, n in came.items())
+            worst = max(came, key=came.get)
+            check = (
+                f"{sum(came.values())} datagrams came, all rejected ({counts}); "
+                f"check {_HINTS.get(worst, 'the facility')}"
+            )
         else:
-            current.seen = 1
-        current.newest = sequence
-        current.p_FT = np.array(message.p_FT, dtype=float)
-        current.received_at = now
-        return None
+            check = (
+                f"nothing arrived on {local}; check that the facility runs and sends to {local} "
+                "(the socket chaser states come from, or --listen)"
+            )
+        return (
+            f"t = {now:.3f} s: OPEN LOOP: no valid target state from {peer_text(self._rules.peer)} "
+            f"since {start}; {check}. The arm rests and the attitude is held until one arrives."
+        )
+
+
+def _bounded(alerts: tuple[str, ...], new: list[str]) -> tuple[str, ...]:
+    """``alerts`` plus ``new``, at most MAX_ALERTS lines and one more that
+    says the rest were suppressed."""
+    room = MAX_ALERTS - len(alerts)
+    if room <= 0:
+        return alerts
+    if len(new) < room:
+        return alerts + tuple(new)
+    return alerts + tuple(new[: room - 1]) + ("further alerts suppressed (counts in the protocol)",)

@@ -8,11 +8,11 @@ from pathlib import Path
 
 import numpy as np
 
-from saros_drake.config import ConfigError, SarosConfig
+from saros_drake.config import SarosConfig
 from saros_drake.hil.diagram import HilLink, add_hil_saros
 from saros_drake.hil.publisher import COUNT_NAMES
 from saros_drake.hil.realtime import DeadlineMonitor, TimingSummary, run_paced
-from saros_drake.hil.receiver import REJECTION_KINDS, ReceiverState
+from saros_drake.hil.receiver import REJECTION_KINDS, ReceiverState, peer_text
 from saros_drake.hil.sockets import SendCounters
 from saros_drake.scenarios import (
     ScenarioDiagram,
@@ -42,10 +42,35 @@ class HilResult:
             *self.timing.lines(),
             f"datagrams sent {self.sent.sent}, send errors {self.sent.error_count}"
             + (f" {self.sent.errors}" if self.sent.errors else ""),
-            f"target states accepted {self.receiver.accepted}, lost {self.receiver.lost}, rejected "
+            f"target states accepted {self.receiver.accepted}, lost {self.receiver.lost}, "
+            f"resynchronized {self.receiver.resynchronized}, rejected "
             f"{sum(self.receiver.rejected.values())} {rejected if rejected else ''}".rstrip(),
             f"envelope clamps (cycles): {clamps}",
         ]
+
+
+def hil_config(
+    scenario: "str | Path | SarosConfig",
+    *,
+    duration: float | None = None,
+    **link_fields: str | None,
+) -> SarosConfig:
+    """The validated config of a HIL run: ``scenario`` with the link fields
+    given (``epos_address``, ``listen_address``, ``peer``, ``interface``,
+    ``key_file``; None: the scenario's) and ``duration`` (s) overridden.
+
+    Raises:
+        ConfigError: naming the field.
+    """
+    config = resolve_scenario(scenario)  # a copy of its own
+    for name, value in link_fields.items():
+        if value is not None:
+            setattr(config.hil, name, value)
+    if duration is not None:
+        config = shortened(config, duration)
+    config = resolve_scenario(config)  # validates the overrides
+    check_criteria_signals(config)
+    return config
 
 
 def run_hil(
@@ -53,6 +78,7 @@ def run_hil(
     *,
     epos: str | None = None,
     listen: str | None = None,
+    peer: str | None = None,
     duration: float | None = None,
     link: HilLink | None = None,
     stall: Callable[[int], None] | None = None,
@@ -60,35 +86,28 @@ def run_hil(
 ) -> HilResult:
     """Runs ``scenario`` at real-time rate 1.0 with the EPOS link.
 
+    A run in which no target state from the facility was ever accepted ran
+    open loop: it stops with an error (so it does not pass), and says so.
+
     Args:
         scenario: a shipped name, a YAML path or a config.
-        epos, listen: override ``hil.epos_address`` / ``hil.listen_address``.
+        epos, listen, peer: override ``hil.epos_address``,
+            ``hil.listen_address``, ``hil.peer``.
         duration: override the scenario's duration (s).
-        link: sockets to use (tests inject their own); opened from the config
-            and closed at the end otherwise.
+        link: the link to use (tests and the command line open their own);
+            opened from the config and closed at the end otherwise.
         stall: called every cycle (tests inject stalls of the loop).
         meshcat: draw the run live in this Meshcat (and record it there).
 
     Raises:
-        ConfigError: for bad input, before any time passes.
+        ConfigError: for bad input, before anything is sent.
     """
-    config = resolve_scenario(scenario)  # a copy of its own
-    if epos is not None:
-        config.hil.epos_address = epos
-    if listen is not None:
-        config.hil.listen_address = listen
-    if duration is not None:
-        config = shortened(config, duration)
-    config = resolve_scenario(config)  # validates the overrides
-    check_criteria_signals(config)
+    config = hil_config(
+        scenario, duration=duration, epos_address=epos, listen_address=listen, peer=peer
+    )
     own_link = link is None
     if own_link:
-        try:
-            link = HilLink.open(config)
-        except OSError as error:
-            raise ConfigError(
-                f"hil.listen_address = {config.hil.listen_address!r}: cannot bind: {error}"
-            ) from None
+        link = HilLink.open(config)
     hil = config.hil
     monitor = DeadlineMonitor(
         1.0 / hil.rate, hil.lateness_limit, hil.miss_policy, hil.abort_after_misses
@@ -108,14 +127,21 @@ def run_hil(
             link_flags=link.flags,
             stall=stall,
         )
+        receiver = hil_saros.receiver.receiver_state(hil_saros.receiver.GetMyContextFromRoot(root))
+        link.alerts.report(receiver.alerts)  # those of the last alert period
         captured["timing"] = summary
-        captured["receiver"] = hil_saros.receiver.receiver_state(
-            hil_saros.receiver.GetMyContextFromRoot(root)
-        )
+        captured["receiver"] = receiver
         captured["clamps"] = (
             hil_saros.publisher.GetOutputPort("clamp_counts").Eval(publisher_context).copy()
         )
-        return f"aborted: {summary.abort_reason}" if summary.aborted else ""
+        if summary.aborted:
+            return f"aborted: {summary.abort_reason}"
+        if receiver.accepted == 0:
+            return (
+                f"no target state from the facility ({peer_text(link.peer)}) was accepted: "
+                "the loop never closed"
+            )
+        return ""
 
     try:
         result, _ = execute_scenario(
@@ -180,10 +206,16 @@ def timing_markdown(hil: HilResult) -> str:
         f"| cycles later than the limit | {timing.late_cycles} |",
         f"| datagrams sent / send errors | {hil.sent.sent} / {hil.sent.error_count} |",
         f"| target states accepted / lost | {hil.receiver.accepted} / {hil.receiver.lost} |",
+        f"| sequence jumps accepted (resynchronized) | {hil.receiver.resynchronized} |",
     ]
     for kind in REJECTION_KINDS:
         if hil.receiver.rejected[kind]:
             lines.append(f"| rejected: {kind} | {hil.receiver.rejected[kind]} |")
     if timing.aborted:
         lines.append(f"| ABORTED | {timing.abort_reason} |")
-    return "\n".join(lines) + "\n\nPer-cycle timing: timing.csv."
+    text = "\n".join(lines) + "\n\nPer-cycle timing: timing.csv."
+    if hil.receiver.alerts:
+        # What was printed during the run, so the protocol says it too.
+        alerts = "\n".join(f"- {alert}" for alert in hil.receiver.alerts)
+        text += f"\n\nAlerts during the run (also printed when they happened):\n\n{alerts}"
+    return text

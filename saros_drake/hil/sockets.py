@@ -4,13 +4,72 @@ The systems never open sockets themselves: a test or a caller hands them an
 endpoint (or a fake). What an endpoint counts (datagrams sent, send errors)
 is bookkeeping of the outside world, not simulation state, so it lives here
 and not in the Context.
+
+Addresses are resolved here, once, before a run (``resolve_address``): a
+host name that does not resolve is bad input, and no send ever waits on a
+name lookup.
 """
 
+import errno
 import socket
 import time
 from dataclasses import dataclass, field
 
+from saros_drake.config import ConfigError, parse_address
 from saros_drake.hil.wire import next_sequence
+
+Address = tuple[str, int]
+#: The interface a socket binds to unless told otherwise.
+LOOPBACK = "127.0.0.1"
+
+
+def resolve_address(
+    text: str, where: str, *, port_required: bool = True, port_zero: bool = False
+) -> tuple[str, int | None]:
+    """ "HOST:PORT" (or "HOST" when the port is optional) as (IPv4 address,
+    port): the one name lookup the link makes.
+
+    Args:
+        where: names the option or field in the error (``--epos``,
+            ``hil.epos_address``).
+        port_zero: whether port 0 (a free port picked at bind time) is allowed.
+
+    Raises:
+        ConfigError: naming ``where`` and the text.
+    """
+    host, port = parse_address(text, where, port_required=port_required)
+    if port == 0 and not port_zero:
+        raise ConfigError(f"{where} = {text!r}: port must be in 1..65535")
+    try:
+        info = socket.getaddrinfo(host.strip("[]"), port or 0, socket.AF_INET, socket.SOCK_DGRAM)
+    except (OSError, UnicodeError) as error:
+        reason = getattr(error, "strerror", None) or str(error)
+        raise ConfigError(f"{where} = {text!r}: cannot resolve {host!r} ({reason})") from None
+    return info[0][4][0], port
+
+
+def bind_udp(address: Address) -> socket.socket:
+    """A non-blocking UDP socket bound to ``address`` (port 0: a free one),
+    with a receive buffer large enough that a burst while the simulation
+    computes is not lost. OSError if it cannot be bound."""
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    try:
+        sock.setblocking(False)
+        sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 20)
+        sock.bind(address)
+    except OSError:
+        sock.close()
+        raise
+    return sock
+
+
+def check_route(interface: str, destination: Address) -> None:
+    """OSError unless a socket bound to ``interface`` can send to
+    ``destination`` (a loopback socket cannot reach a lab network: EINVAL
+    at every send). A connected probe asks the kernel's routing once."""
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
+        probe.bind((interface, 0))
+        probe.connect(destination)
 
 
 @dataclass
@@ -28,16 +87,26 @@ class SendCounters:
 class UdpSender:
     """Sends datagrams to one address without ever blocking.
 
-    A send that fails (no peer listening: ECONNREFUSED after an ICMP port
-    unreachable; a full buffer: EAGAIN) is counted by errno and dropped.
+    ``sock`` is the bound socket to send from (default: a new one on the
+    loopback interface; an unbound socket would bind to every interface at
+    its first send). ``signer`` (``saros_drake.hil.auth.Signer``) appends
+    the signature to every datagram. A send that fails (no peer listening:
+    ECONNREFUSED after an ICMP port unreachable; a full buffer: EAGAIN) is
+    counted by errno and dropped.
     """
 
     def __init__(
-        self, address: tuple[str, int], *, sock: socket.socket | None = None, clock=time.monotonic
+        self,
+        address: Address,
+        *,
+        sock: socket.socket | None = None,
+        signer=None,
+        clock=time.monotonic,
     ):
         self.address = address
-        self._socket = sock or socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self._socket.setblocking(False)
+        self.socket = sock if sock is not None else bind_udp((LOOPBACK, 0))
+        self.socket.setblocking(False)
+        self._signer = signer
         self._clock = clock
         self.counters = SendCounters()
         #: Clock reading right after the last sendto (s).
@@ -49,8 +118,10 @@ class UdpSender:
     def send(self, datagram: bytes) -> bool:
         """Sends ``datagram``; False (and counted) when the OS refused it."""
         self.next_sequence = next_sequence(self.next_sequence)
+        if self._signer is not None:
+            datagram = self._signer(datagram)
         try:
-            self._socket.sendto(datagram, self.address)
+            self.socket.sendto(datagram, self.address)
         except OSError as error:
             name = type(error).__name__ if error.errno is None else _errno_name(error.errno)
             self.counters.errors[name] = self.counters.errors.get(name, 0) + 1
@@ -61,42 +132,43 @@ class UdpSender:
         return True
 
     def close(self) -> None:
-        self._socket.close()
+        self.socket.close()
 
 
 class UdpReceiver:
-    """A bound, non-blocking UDP socket; ``receive`` drains what is waiting."""
+    """Drains a bound, non-blocking UDP socket: its own, bound to
+    ``address``, or ``sock`` (for example the sender's, RSI style)."""
 
     #: Datagrams larger than this are truncated by the OS read and then
-    #: rejected by the wire format's size check.
+    #: rejected by the size check.
     MAX_DATAGRAM = 2048
 
-    def __init__(self, address: tuple[str, int]):
-        self._socket = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self._socket.setblocking(False)
-        # A large buffer: a burst while the simulation computes is not lost.
-        self._socket.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 20)
-        self._socket.bind(address)
-        self.address = self._socket.getsockname()
+    def __init__(self, address: Address | None = None, *, sock: socket.socket | None = None):
+        if (address is None) == (sock is None):
+            raise TypeError("UdpReceiver: give an address to bind or a socket, not both")
+        self.socket = sock if sock is not None else bind_udp(address)
+        self.address = self.socket.getsockname()
 
-    def receive(self, limit: int = 1024) -> list[tuple[bytes, tuple[str, int]]]:
+    def receive(self, limit: int = 1024) -> list[tuple[bytes, Address]]:
         """Up to ``limit`` waiting datagrams with their senders, oldest first."""
         received = []
         for _ in range(limit):
             try:
-                received.append(self._socket.recvfrom(self.MAX_DATAGRAM + 1))
+                received.append(self.socket.recvfrom(self.MAX_DATAGRAM + 1))
             except (BlockingIOError, InterruptedError):
                 break
             except OSError:
-                # ICMP errors reported on a UDP socket: nothing to read.
-                break
+                # An ICMP error reported on a UDP socket (ECONNREFUSED after
+                # a send to a closed port): it is consumed by this call, and
+                # datagrams may wait behind it.
+                continue
         return received
 
     def close(self) -> None:
-        self._socket.close()
+        self.socket.close()
 
 
-def free_udp_port(host: str = "127.0.0.1") -> int:
+def free_udp_port(host: str = LOOPBACK) -> int:
     """A UDP port on ``host`` that nothing was bound to a moment ago (the
     operating system's pick), for loopback runs and benchmarks."""
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
@@ -105,6 +177,4 @@ def free_udp_port(host: str = "127.0.0.1") -> int:
 
 
 def _errno_name(number: int) -> str:
-    import errno
-
     return errno.errorcode.get(number, f"errno{number}")

@@ -1,6 +1,6 @@
 """The EPOS 2.0 facility emulator, over real UDP sockets on 127.0.0.1.
 
-The emulator runs as a subprocess (``python -m saros_drake.hil.epos_mock``)
+The emulator runs as a subprocess (``saros epos-mock``, the installed command)
 wherever signals, exit codes and printed statistics matter, and in a thread
 for the programmatic entry. Every loop here is bounded in count and in time,
 and every process started is killed in a ``finally`` if it did not stop.
@@ -23,6 +23,7 @@ import numpy as np
 import pytest
 
 from saros_drake.hil import epos_mock
+from saros_drake.hil.auth import Signer, load_key, verify
 from saros_drake.hil.epos_mock import (
     LOG_COLUMNS,
     STEP,
@@ -129,16 +130,16 @@ def _with_crc(data: bytearray) -> bytes:
 
 
 class _MockProcess:
-    """``python -m saros_drake.hil.epos_mock`` on a free loopback port."""
+    """``saros epos-mock`` on a free loopback port."""
 
-    def __init__(self, cwd: Path, *args: str):
+    def __init__(self, saros: list[str], cwd: Path, *args: str):
         # With --quiet there is no "listening on" line to wait for; those runs
         # send to a --reply socket and need not wait.
         wait = "--quiet" not in args
         self.port = free_udp_port()
         self.address = (LOCALHOST, self.port)
         self.log = cwd / "epos_mock_log.csv"
-        command = [sys.executable, "-m", "saros_drake.hil.epos_mock"]
+        command = [*saros, "epos-mock"]
         command += ["--listen", f"{LOCALHOST}:{self.port}", "--log", str(self.log), *args]
         self.stderr_lines: list[str] = []
         self._ready = threading.Event()
@@ -253,7 +254,7 @@ def _pose(sequence: int):
 
 
 @pytest.fixture(scope="module")
-def main_run(tmp_path_factory):
+def main_run(tmp_path_factory, saros):
     """Runs the emulator once; the tests below check what it received, logged and sent."""
     cwd = tmp_path_factory.mktemp("epos_mock_main")
     client, foreign = _udp_socket(), _udp_socket()
@@ -278,6 +279,7 @@ def main_run(tmp_path_factory):
     sent_times: list[float] = []
     try:
         with _MockProcess(
+            saros,
             cwd,
             "--rate", f"{RATE}",
             "--target", ",".join(map(str, TARGET)),
@@ -489,13 +491,14 @@ FAULT_RATE = 200.0  # Hz
 FAULT_DURATION = 0.6  # s: 120 target states
 
 
-def _fault_run(tmp_path, *args, duration=FAULT_DURATION):
+def _fault_run(saros, tmp_path, *args, duration=FAULT_DURATION):
     """Runs the emulator with --reply to a test socket; returns (stats, decoded, code)."""
     client = _udp_socket()
     received: list = []
     try:
         host, port = client.getsockname()
         with _MockProcess(
+            saros,
             tmp_path,
             "--reply", f"{host}:{port}",
             "--rate", f"{FAULT_RATE}",
@@ -539,8 +542,8 @@ def _every(n: int, produced: int) -> list[int]:
     return [s for s in range(produced) if (s + 1) % n == 0]
 
 
-def test_fault_drop(tmp_path):
-    stats, decoded = _fault_run(tmp_path, "--drop", "7")
+def test_fault_drop(saros, tmp_path):
+    stats, decoded = _fault_run(saros, tmp_path, "--drop", "7")
     produced = _check_accounting(stats, decoded)
     sequences = [m.sequence for _, m, _ in decoded]
     assert sequences == sorted(set(sequences))
@@ -549,8 +552,8 @@ def test_fault_drop(tmp_path):
     assert int(stats["faults_drop"]) == len(missing) == produced // 7
 
 
-def test_fault_duplicate(tmp_path):
-    stats, decoded = _fault_run(tmp_path, "--duplicate", "5")
+def test_fault_duplicate(saros, tmp_path):
+    stats, decoded = _fault_run(saros, tmp_path, "--duplicate", "5")
     produced = _check_accounting(stats, decoded)
     sequences = [m.sequence for _, m, _ in decoded]
     twice = [s for s, after in zip(sequences, sequences[1:], strict=False) if s == after]
@@ -559,8 +562,8 @@ def test_fault_duplicate(tmp_path):
     assert sorted(set(sequences)) == list(range(produced))
 
 
-def test_fault_reorder(tmp_path):
-    stats, decoded = _fault_run(tmp_path, "--reorder", "6")
+def test_fault_reorder(saros, tmp_path):
+    stats, decoded = _fault_run(saros, tmp_path, "--reorder", "6")
     produced = _check_accounting(stats, decoded)
     sequences = [m.sequence for _, m, _ in decoded]
     backwards = [b for a, b in zip(sequences, sequences[1:], strict=False) if b < a]
@@ -575,8 +578,8 @@ def test_fault_reorder(tmp_path):
     ]
 
 
-def test_fault_corrupt(tmp_path):
-    stats, decoded = _fault_run(tmp_path, "--corrupt", "4")
+def test_fault_corrupt(saros, tmp_path):
+    stats, decoded = _fault_run(saros, tmp_path, "--corrupt", "4")
     produced = _check_accounting(stats, decoded)
     bad = [(kind, data) for _, kind, data in decoded if not isinstance(kind, TargetState)]
     assert {kind for kind, _ in bad} == {"crc"}
@@ -586,9 +589,9 @@ def test_fault_corrupt(tmp_path):
     assert good == [s for s in range(produced) if (s + 1) % 4]
 
 
-def test_fault_delay(tmp_path):
+def test_fault_delay(saros, tmp_path):
     delay = 0.05  # s: ten periods at 200 Hz
-    stats, decoded = _fault_run(tmp_path, "--delay", f"5:{delay}")
+    stats, decoded = _fault_run(saros, tmp_path, "--delay", f"5:{delay}")
     produced = _check_accounting(stats, decoded)
     # Every fifth target state is held back; the rest go out on their tick.
     late = [(t, m) for t, m, _ in decoded if (m.sequence + 1) % 5 == 0]
@@ -617,9 +620,10 @@ def test_fault_delay(tmp_path):
     assert len(held) == int(stats["held_at_stop"]) <= math.ceil(delay * FAULT_RATE / 5) + 1
 
 
-def test_silent_window(tmp_path):
+def test_silent_window(saros, tmp_path):
     silent_after, silent_for = 0.25, 0.3  # s
     stats, decoded = _fault_run(
+        saros,
         tmp_path,
         "--silent-after", f"{silent_after}",
         "--silent-for", f"{silent_for}",
@@ -645,10 +649,42 @@ def test_silent_window(tmp_path):
     assert silent_for - 1 / FAULT_RATE <= gap <= silent_for + 2 / FAULT_RATE + late
 
 
-def test_sigterm_stops_cleanly(tmp_path):
+def test_with_a_key_only_signed_fresh_chaser_states_count(saros, tmp_path):
+    key_file = tmp_path / "key"
+    key_file.write_text("s" * 64 + "\n")
+    key = load_key(key_file)
+    signer = Signer(key)
     client = _udp_socket()
     try:
-        with _MockProcess(tmp_path, "--rate", "100") as mock:
+        with _MockProcess(saros, tmp_path, "--rate", "100", "--key-file", str(key_file)) as mock:
+            genuine = [signer(pack(_chaser(s, P0, Q0))) for s in range(20)]
+            forged = Signer(b"w" * 32)
+            for s, datagram in enumerate(genuine):
+                client.sendto(datagram, mock.address)
+                client.sendto(forged(pack(_chaser(100 + s, P1, Q1))), mock.address)
+                client.sendto(pack(_chaser(200 + s, P1, Q1)), mock.address)  # unsigned
+                time.sleep(0.004)
+            for datagram in genuine[:5]:  # replayed
+                client.sendto(datagram, mock.address)
+            received: list = []
+            _receive(client, time.monotonic() + 0.1, received)
+            code, stats = mock.finish(signal.SIGINT)
+    finally:
+        client.close()
+    assert code == 0
+    assert int(stats["accepted"]) == 20
+    assert int(stats["rejected_signature"]) == 40
+    assert int(stats["rejected_replayed"]) == 5
+    assert stats["robot_p_FS"] == ",".join(repr(float(x)) for x in P0)  # never followed P1
+    # What it sends back is signed with the key, with increasing timestamps.
+    stamps = [verify(key, data)[1] for _, data in received]
+    assert len(stamps) >= 5 and all(b > a for a, b in zip(stamps, stamps[1:], strict=False))
+
+
+def test_sigterm_stops_cleanly(saros, tmp_path):
+    client = _udp_socket()
+    try:
+        with _MockProcess(saros, tmp_path, "--rate", "100") as mock:
             for s in range(20):
                 client.sendto(pack(_chaser(s, P0, Q0)), mock.address)
                 time.sleep(0.004)

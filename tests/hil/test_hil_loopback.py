@@ -1,100 +1,28 @@
 """`saros hil` in real time against `saros epos-mock` on 127.0.0.1: real
-sockets, real processes, every loop bounded in count and time."""
+sockets, real processes started through the `saros` command, every loop
+bounded in count and time."""
 
 import csv
+import io
 import math
-import re
-import signal
+import shlex
+import socket
 import subprocess
 import sys
 import textwrap
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from saros_drake.hil.diagram import HilLink
-from saros_drake.hil.publisher import LinkFlags
-from saros_drake.hil.run import run_hil
-from saros_drake.hil.sockets import UdpReceiver, UdpSender, free_udp_port
+from saros_drake.hil.receiver import AlertPrinter
+from saros_drake.hil.run import hil_config, run_hil
+from saros_drake.hil.sockets import free_udp_port
 from saros_drake.scenarios import resolve_scenario
 
-
-class Mock:
-    """`python -m saros_drake.hil.epos_mock` as a subprocess, replying to a
-    link whose receiving socket is bound before the emulator starts (no
-    port races)."""
-
-    def __init__(self, tmp_path, *extra):
-        self.link = HilLink(sender=None, receiver=UdpReceiver(("127.0.0.1", 0)), flags=LinkFlags())
-        self.reply_port = self.link.receiver.address[1]
-        self.log = tmp_path / f"epos_mock_{self.reply_port}.csv"
-        self.process = subprocess.Popen(
-            [
-                sys.executable,
-                "-m",
-                "saros_drake.hil.epos_mock",
-                "--listen",
-                "127.0.0.1:0",
-                "--reply",
-                f"127.0.0.1:{self.reply_port}",
-                "--log",
-                str(self.log),
-                *extra,
-            ],
-            stdout=subprocess.PIPE,
-            stderr=subprocess.PIPE,
-            text=True,
-        )
-        # It says where it listens once it is bound.
-        line = self.process.stderr.readline()
-        match = re.search(r"listening on 127\.0\.0\.1:(\d+)", line)
-        assert match, line + self.process.stderr.read()
-        self.port = int(match.group(1))
-        self.link.sender = UdpSender(("127.0.0.1", self.port))
-
-    @property
-    def epos(self) -> str:
-        return f"127.0.0.1:{self.port}"
-
-    def run(self, config, **kwargs):
-        return run_hil(config, epos=self.epos, link=self.link, **kwargs)
-
-    def stop(self, *, interrupt: bool = True) -> dict[str, str]:
-        """Its statistics, after SIGINT (or, with ``interrupt=False``, after
-        it stopped by itself at its --duration: a SIGINT then could land
-        while it exits)."""
-        if interrupt and self.process.poll() is None:
-            self.process.send_signal(signal.SIGINT)
-        out, err = self.process.communicate(timeout=20)
-        assert self.process.returncode == 0, err
-        return dict(line.split(": ", 1) for line in out.splitlines() if ": " in line)
-
-    def kill(self):
-        if self.process.poll() is None:
-            self.process.kill()
-            self.process.wait(timeout=10)
-        self.link.receiver.close()
-        if self.link.sender is not None:
-            self.link.sender.close()
-
-    def rows(self) -> list[dict[str, str]]:
-        with self.log.open(newline="") as stream:
-            return list(csv.DictReader(stream))
-
-
-@pytest.fixture
-def mock_factory(tmp_path):
-    started = []
-
-    def start(*extra):
-        mock = Mock(tmp_path, *extra)
-        started.append(mock)
-        return mock
-
-    yield start
-    for mock in started:
-        mock.kill()
+README = Path(__file__).resolve().parents[2] / "README.md"
 
 
 def _reach_config(duration: float):
@@ -119,9 +47,40 @@ def _reach_config(duration: float):
     return config
 
 
-def test_five_seconds_against_the_emulator(mock_factory):
-    mock = mock_factory()
-    hil = mock.run(_reach_config(5.0))
+def _rows(path: Path) -> list[dict[str, str]]:
+    with path.open(newline="") as stream:
+        return list(csv.DictReader(stream))
+
+
+def _open(config, alerts=None, **fields):
+    """The config with ``fields`` set and its link, opened here so that a
+    test knows its sockets before the run (and can catch the alerts)."""
+    config = hil_config(config, **fields)
+    link = HilLink.open(config)
+    if alerts is not None:
+        link.alerts = AlertPrinter(stream=alerts)
+    return config, link
+
+
+def _run(config, link, **kwargs):
+    try:
+        return run_hil(config, link=link, **kwargs)
+    finally:
+        link.close()
+
+
+def _readme_commands() -> list[str]:
+    """The commands of the README's "Hardware in the loop" block, without
+    their comments and the shell's trailing '&'."""
+    text = README.read_text()
+    section = text[text.index("## Hardware in the loop") :]
+    block = section.split("\n\n")[1]
+    return [line.split("#")[0].strip().rstrip("&").strip() for line in block.splitlines()]
+
+
+def test_five_seconds_against_the_emulator(epos_mock):
+    mock = epos_mock()
+    hil = run_hil(_reach_config(5.0), epos=mock.epos)
     stats = mock.stop()
     expected = 5.0 * 250 + 1
     assert abs(hil.timing.cycles_sent - expected) <= 0.01 * expected
@@ -132,24 +91,56 @@ def test_five_seconds_against_the_emulator(mock_factory):
     assert int(stats["accepted"]) == hil.sent.sent
     assert int(stats["sequence_gaps"]) == 0 and int(stats["duplicates"]) == 0
     assert int(stats["rejected_non_finite"]) == 0  # no NaN ever on the wire
-    rows = mock.rows()
+    rows = _rows(mock.log)
     assert len(rows) == hil.sent.sent
     sequences = [int(row["sequence"]) for row in rows]
     assert sequences == list(range(hil.sent.sent))
-    assert hil.receiver.accepted > 0.9 * 50 * 5.0  # its target states at ~50 Hz
+    # It answered to the socket the chaser states came from, and that socket
+    # took its target states (~50 Hz) back: no port was agreed on.
+    assert stats["reply"] == stats["peer"] == rows[0]["sender"]
+    assert hil.receiver.accepted > 0.9 * 50 * 5.0
+    assert sum(hil.receiver.rejected.values()) == 0 and not hil.receiver.alerts
     print("\n" + "\n".join(hil.summary_lines()))
 
 
-def test_closed_loop_reaches_the_facility_target(mock_factory):
-    mock = mock_factory("--target", "1.8,0,1.5", "--rate", "100")
-    hil = mock.run(_reach_config(20.0))
-    stats = mock.stop()
-    error = hil.result.log["distance_error"][-1]
-    print(f"\nclosed loop Test 6: final distance error {error * 1e3:.4f} mm")
-    assert error < 1e-3
-    assert not hil.result.error
-    np.testing.assert_allclose(hil.result.log["target_position_W"][-1], [1.8, 0.0, 1.5])
-    assert int(stats["rejected_non_finite"]) == 0
+def test_the_readme_commands_reach_the_target(tmp_path, saros):
+    emulator, run = _readme_commands()
+    assert emulator == "saros epos-mock"
+    assert run == "saros hil test6"
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
+        try:
+            probe.bind(("127.0.0.1", 25000))
+        except OSError:
+            pytest.skip("127.0.0.1:25000, the README's port, is in use by another process")
+    # The README's two commands as they are, through the installed entry
+    # point; the run ends at 40 s (Test 6 has the arm at rest within 1 mm
+    # of the handle from ~30 s; its full 90 s would only hold it there).
+    mock = subprocess.Popen(
+        [*saros, *shlex.split(emulator)[1:]],
+        cwd=tmp_path,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        assert "listening on 127.0.0.1:25000" in mock.stderr.readline()
+        out = tmp_path / "run"
+        hil = subprocess.run(
+            [*saros, *shlex.split(run)[1:], "--duration", "40", "--out", str(out), "--no-replay"],
+            cwd=tmp_path,
+            capture_output=True,
+            text=True,
+            timeout=120,
+        )
+    finally:
+        mock.terminate()
+        mock.communicate(timeout=10)
+    print(hil.stdout)
+    assert "Traceback" not in hil.stderr, hil.stderr
+    assert hil.returncode == 0, hil.stdout + hil.stderr
+    assert "pass target reached" in hil.stdout and "PASS: outputs in" in hil.stdout
+    assert "OPEN LOOP" not in hil.stderr
+    assert (tmp_path / "epos_mock_log.csv").stat().st_size > 0
 
 
 @pytest.mark.parametrize(
@@ -161,10 +152,10 @@ def test_closed_loop_reaches_the_facility_target(mock_factory):
         ("--corrupt", "crc"),
     ],
 )
-def test_emulator_faults_are_counted_exactly(mock_factory, fault, counter):
+def test_emulator_faults_are_counted_exactly(epos_mock, fault, counter):
     # The emulator stops first, so that the receiver sees all it sent.
-    mock = mock_factory(fault, "7", "--rate", "100", "--duration", "2.5")
-    hil = mock.run(_reach_config(3.5))
+    mock = epos_mock(fault, "7", "--rate", "100", "--duration", "2.5")
+    hil = run_hil(_reach_config(3.5), epos=mock.epos)
     stats = mock.stop(interrupt=False)
     injected = int(stats[f"faults_{fault[2:]}"]) - int(stats["held_at_stop"])
     if counter == "lost":
@@ -178,12 +169,12 @@ def test_emulator_faults_are_counted_exactly(mock_factory, fault, counter):
     assert measured == injected, (fault, stats, hil.receiver)
 
 
-def test_a_silent_facility_rests_the_arm_and_valid_data_resumes(mock_factory):
+def test_a_silent_facility_rests_the_arm_and_valid_data_resumes(epos_mock):
     config = _reach_config(9.0)
     config.scenario.log_period = 1.0 / 32.0
     # Emulator time runs ~0.3 s ahead of the run's (it starts first).
-    mock = mock_factory("--rate", "100", "--silent-after", "1.5", "--silent-for", "5.0")
-    hil = mock.run(config)
+    mock = epos_mock("--rate", "100", "--silent-after", "1.5", "--silent-for", "5.0")
+    hil = run_hil(config, epos=mock.epos)
     mock.stop()
     log = hil.result.log
     t = log["time"]
@@ -191,7 +182,7 @@ def test_a_silent_facility_rests_the_arm_and_valid_data_resumes(mock_factory):
     assert v[(t > 1.0) & (t < 1.5)].max() > 0.01  # reaching
     # Stale 0.25 s after the facility went quiet; the brake from 0.1 rad/s
     # takes v/a + a/j = 2.5 s within the ruckig limits, then rest.
-    assert v[(t > 4.6) & (t < 5.6)].max() == 0.0
+    assert v[(t > 4.6) & (t < 5.6)].max() < 1e-12  # at rest (to rounding of the plan)
     for ratio in (
         "joint_velocity_limit_ratio",
         "joint_acceleration_limit_ratio",
@@ -199,30 +190,87 @@ def test_a_silent_facility_rests_the_arm_and_valid_data_resumes(mock_factory):
     ):
         assert log[ratio].max() <= 1.0 + 1e-9
     assert v[t > 7.5].max() > 0.01  # moving again once data is back
+    # The silence was reported once, and the loop's closing again.
+    silence = [a for a in hil.receiver.alerts if "OPEN LOOP" in a]
+    assert len(silence) == 1 and "nothing arrived" in silence[0]
+    assert any("again" in a for a in hil.receiver.alerts)
 
 
-def test_no_peer_listening_neither_blocks_nor_fails():
-    port = free_udp_port()  # nothing listens there
-    config = _reach_config(1.0)
-    start = time.monotonic()
-    hil = run_hil(config, epos=f"127.0.0.1:{port}", listen=f"127.0.0.1:{free_udp_port()}")
-    wall = time.monotonic() - start
-    # Every cycle sent or (on a machine stall) skipped; every send counted.
-    assert hil.timing.cycles_sent + hil.timing.cycles_missed == 251
+class _Recorder(io.StringIO):
+    """A stream that notes when each line was written."""
+
+    def __init__(self):
+        super().__init__()
+        self.times = []
+
+    def write(self, text):
+        if text.strip():
+            self.times.append(time.monotonic())
+        return super().write(text)
+
+
+def test_no_facility_is_reported_at_once_and_the_run_does_not_pass():
+    stream = _Recorder()
+    # Nothing listens where the chaser states go.
+    config, link = _open(_reach_config(1.6), stream, epos_address=f"127.0.0.1:{free_udp_port()}")
+    started = []
+    wall = time.monotonic()
+    hil = _run(
+        config, link, stall=lambda cycle: started.append(time.monotonic()) if cycle == 0 else None
+    )
+    wall = time.monotonic() - wall
+    # Every cycle sent or (on a machine stall) skipped; every send counted
+    # (refused, with nobody listening), and nothing blocked.
+    assert hil.timing.cycles_sent + hil.timing.cycles_missed == 401
     assert hil.sent.sent + hil.sent.error_count == hil.timing.cycles_sent
     assert abs(hil.timing.realtime_factor - 1.0) < 0.002
-    assert wall < 5.0
-    assert not hil.result.error
+    assert wall < 6.0
+    # One line at 1 s (the alerts are printed every 0.1 s), what to check.
+    lines = stream.getvalue().splitlines()
+    assert len(lines) == 1 and "OPEN LOOP" in lines[0] and "nothing arrived on" in lines[0]
+    print(f"\nopen loop reported {stream.times[0] - started[0]:.3f} s after the start")
+    assert 1.0 <= stream.times[0] - started[0] <= 1.3
+    # The run never had facility data: it does not pass.
+    assert "no target state from the facility" in hil.result.error
+    assert not hil.result.passed
 
 
-def test_a_200_ms_stall_is_skipped_without_a_burst(mock_factory):
-    mock = mock_factory()
+def test_saros_hil_without_a_facility_says_so_and_exits_1(tmp_path, saros):
+    out = tmp_path / "run"
+    run = subprocess.run(
+        [
+            *saros,
+            "hil",
+            "test6",
+            "--epos",
+            f"127.0.0.1:{free_udp_port()}",
+            "--duration",
+            "1.5",
+            "--out",
+            str(out),
+            "--no-replay",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert run.returncode == 1, run.stdout + run.stderr
+    assert "Traceback" not in run.stderr
+    (alert,) = run.stderr.splitlines()
+    assert alert.startswith("saros hil: t = 1.0") and "OPEN LOOP" in alert, alert
+    assert "FATAL" in run.stdout and "the loop never closed" in run.stdout
+    protocol = (out / "protocol.md").read_text()
+    assert "OPEN LOOP" in protocol and "[x] Fail" in protocol
+
+
+def test_a_200_ms_stall_is_skipped_without_a_burst(epos_mock):
+    mock = epos_mock()
 
     def stall(cycle):
         if cycle == 300:
             time.sleep(0.2)
 
-    hil = mock.run(_reach_config(2.0), stall=stall)
+    hil = run_hil(_reach_config(2.0), epos=mock.epos, stall=stall)
     mock.stop()
     assert hil.timing.cycles_missed >= 49  # the 200 ms, and what catching up took
     assert hil.timing.cycles_missed + hil.timing.cycles_sent == 501
@@ -232,7 +280,7 @@ def test_a_200_ms_stall_is_skipped_without_a_burst(mock_factory):
     sent_windows = [np.sum((sent >= t0) & (sent < t0 + 0.020)) for t0 in sent]
     # At the emulator the same datagrams, read by another process whose own
     # scheduling adds a few milliseconds of jitter: looser there.
-    received = np.array([float(row["receive_time"]) for row in mock.rows()])
+    received = np.array([float(row["receive_time"]) for row in _rows(mock.log)])
     windows = [np.sum((received >= t0) & (received < t0 + 0.020)) for t0 in received]
     print(
         f"\nstall: {hil.timing.cycles_missed} cycles skipped; at most {max(sent_windows)} "
@@ -241,6 +289,69 @@ def test_a_200_ms_stall_is_skipped_without_a_burst(mock_factory):
     assert max(sent_windows) <= 6
     assert max(windows) <= 8
     assert len(received) == hil.sent.sent  # nothing queued up and lost either
+
+
+_STEERER = textwrap.dedent(
+    """
+    import socket, sys, time
+    import numpy as np
+    from saros_drake.hil.wire import TargetState, pack
+    host, port, count = sys.argv[1], int(sys.argv[2]), int(sys.argv[3])
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sock.bind(("127.0.0.1", 0))
+    print(sock.getsockname()[1], flush=True)
+    sys.stdin.readline()  # go
+    start = time.monotonic()
+    for i in range(count):  # well-formed, plausible, newer: only the port is wrong
+        p = np.array([1.8, 0.3, 1.5])
+        sock.sendto(pack(TargetState(i + 10, 0.0, time.monotonic(), p, False)), (host, port))
+        time.sleep(max(0.0, start + (i + 1) / 2000.0 - time.monotonic()))
+    """
+)
+
+
+def test_a_foreign_sender_cannot_steer_the_arm(epos_mock, tmp_path):
+    """The issue's attack: well-formed target states from another port of
+    the facility's host, during a run, at 2 kHz: none accepted, each counted,
+    one line printed at once."""
+    script = tmp_path / "steerer.py"
+    script.write_text(_STEERER)
+    stream = _Recorder()
+    mock = epos_mock("--rate", "100", "--duration", "3.0")
+    config, link = _open(_reach_config(4.0), stream, epos_address=mock.epos)
+    steerer = subprocess.Popen(
+        [sys.executable, str(script), "127.0.0.1", str(link.receiver.address[1]), "5000"],
+        stdin=subprocess.PIPE,
+        stdout=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        foreign_port = int(steerer.stdout.readline())
+
+        def start_steering(cycle):
+            if cycle == 100:
+                steerer.stdin.write("go\n")
+                steerer.stdin.flush()
+
+        hil = _run(config, link, stall=start_steering)
+        steerer.wait(timeout=20)
+    finally:
+        if steerer.poll() is None:
+            steerer.kill()
+    stats = mock.stop(interrupt=False)
+    receiver = hil.receiver
+    assert steerer.returncode == 0
+    assert receiver.rejected["foreign"] == 5000
+    assert sum(receiver.rejected.values()) == 5000
+    assert receiver.accepted == int(stats["datagrams_sent"])  # every genuine one
+    # The arm's target never left the facility's point.
+    targets = hil.result.log["target_position_W"]
+    np.testing.assert_array_equal(targets, np.tile([1.8, 0.0, 1.5], (len(targets), 1)))
+    # (The emulator stopped before the run did: its silence is reported too.)
+    lines = stream.getvalue().splitlines()
+    (line,) = [line for line in lines if "the configured peer is" in line]
+    assert f"127.0.0.1:{foreign_port}" in line and "--peer 127.0.0.1" in line, line
+    assert abs(hil.timing.realtime_factor - 1.0) < 0.002 and not hil.timing.aborted
 
 
 _FUZZER = textwrap.dedent(
@@ -253,8 +364,9 @@ _FUZZER = textwrap.dedent(
     peer = socket.socket(socket.AF_INET, socket.SOCK_DGRAM); peer.bind(("127.0.0.1", peer_port))
     foreign = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     foreign.bind(("127.0.0.1", foreign_port))
-    def valid(seq):
-        return pack(TargetState(seq, 0.0, 0.0, np.array([1.8, 0.0, 1.5]), False))
+    HANDLE = np.array([1.8, 0.0, 1.5])
+    def valid(seq, p=HANDLE, t=0.0):
+        return pack(TargetState(seq, 0.0, t, np.asarray(p, dtype=float), False))
     def fuzz(i):
         kind = i % 8
         good = bytearray(valid(1000 + i))
@@ -267,52 +379,158 @@ _FUZZER = textwrap.dedent(
         if kind == 5: good[4] = 9; return bytes(good)
         if kind == 6: good[0] ^= 0x5A; return bytes(good)
         struct.pack_into("<I", good, 12, 64); return bytes(good)
-    sent = {"peer": 0, "foreign": 0}
+    sent = dict.fromkeys(("fuzz", "foreign", "genuine", "far", "absurd", "fast"), 0)
     fuzzed = [fuzz(i) for i in range(100_000)]
     replays = [fuzzed[rng.randrange(len(fuzzed))] for _ in range(2_000)]
+    send = lambda sock, datagram, kind: (sock.sendto(datagram, ("127.0.0.1", target)),
+                                         sent.__setitem__(kind, sent[kind] + 1))
+    sys.stdin.readline()  # go: the run is under way
     start = time.monotonic()
     batch = 0
+    sequence = 0
     for i, datagram in enumerate(fuzzed + replays):
-        peer.sendto(datagram, ("127.0.0.1", target)); sent["peer"] += 1
+        send(peer, datagram, "fuzz")
         if i % 10 == 0 and i < 100_000:
-            foreign.sendto(valid(i), ("127.0.0.1", target)); sent["foreign"] += 1
+            send(foreign, valid(i), "foreign")
         if i % 200 == 199:  # ~22 000 datagrams per second
+            # The peer's genuine stream at ~100 Hz, and around each genuine
+            # state three attacks from the peer's own address: the next
+            # number with a point 1 m away (too fast), a number 10^9 (then
+            # 2^31 - 1) ahead, never two consecutive ones, and a point 1e30 m
+            # away (outside the workspace).
+            now = time.monotonic()
+            if sequence > 0:  # the attacks need a stream to attack
+                send(peer, valid(sequence, HANDLE + [0, 1.0, 0], now), "fast")
+                ahead = 10**9 + 3 * batch if batch % 2 else 2**31 - 1 - 3 * batch
+                send(peer, valid((sequence + ahead) % 2**32, HANDLE, now), "far")
+                send(peer, valid(sequence, [1e30, 0, 0], now), "absurd")
+            send(peer, valid(sequence, HANDLE, now), "genuine")
+            sequence += 1
             batch += 1
             time.sleep(max(0.0, start + batch * 0.01 - time.monotonic()))
-    print(sent["peer"], sent["foreign"])
+    print(" ".join(f"{k}={v}" for k, v in sent.items()))
     """
 )
 
 
-def test_fuzzed_and_foreign_datagrams_are_all_rejected_and_counted(mock_factory, tmp_path):
+def test_fuzzed_foreign_and_forged_datagrams_are_all_rejected_and_counted(tmp_path):
+    """The fuzzer is the peer: 100 000 fuzzed datagrams and replays of them,
+    10 000 well-formed ones from a foreign port, and, around a genuine stream,
+    the far-ahead-sequence, absurd-target and too-fast attacks from the
+    peer's own address. Exactly the genuine stream is accepted; every other
+    datagram is counted, each attack under its own kind."""
     listen, peer_port, foreign_port = free_udp_port(), free_udp_port(), free_udp_port()
     script = tmp_path / "fuzzer.py"
     script.write_text(_FUZZER)
-    config = _reach_config(8.0)
-    config.hil.peer = f"127.0.0.1:{peer_port}"
-    # The chaser states go to a port nobody reads; the fuzzer is the peer.
+    # The chaser states go to a port nobody reads; the fuzzer is the peer,
+    # and starts when the run does (its receiving socket bound before).
+    config, link = _open(
+        _reach_config(8.0),
+        io.StringIO(),
+        epos_address=f"127.0.0.1:{free_udp_port()}",
+        listen_address=f"127.0.0.1:{listen}",
+        peer=f"127.0.0.1:{peer_port}",
+    )
     fuzzer = subprocess.Popen(
         [sys.executable, str(script), str(listen), str(peer_port), str(foreign_port)],
+        stdin=subprocess.PIPE,
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
     )
+
+    def go(cycle):
+        if cycle == 0:
+            fuzzer.stdin.write("go\n")
+            fuzzer.stdin.flush()
+
     try:
-        hil = run_hil(config, epos=f"127.0.0.1:{free_udp_port()}", listen=f"127.0.0.1:{listen}")
+        hil = _run(config, link, stall=go)
         out, err = fuzzer.communicate(timeout=60)
     finally:
         if fuzzer.poll() is None:
             fuzzer.kill()
     assert fuzzer.returncode == 0, err
-    sent_peer, sent_foreign = (int(x) for x in out.split())
-    assert sent_peer >= 100_000 and sent_foreign == 10_000
+    sent = {k: int(v) for k, v in (item.split("=") for item in out.split())}
+    assert sent["fuzz"] >= 100_000 and sent["foreign"] == 10_000 and sent["genuine"] > 400
+    assert sent["fast"] == sent["far"] == sent["absurd"] == sent["genuine"] - 1
     state = hil.receiver
     print(
-        f"\nfuzz: {sent_peer} from the peer, {sent_foreign} foreign; rejected {state.rejected}; "
+        f"\nfuzz: sent {sent}; accepted {state.accepted}; rejected "
+        f"{ {k: v for k, v in state.rejected.items() if v} }; "
         f"real-time factor {hil.timing.realtime_factor:.5f}"
     )
-    assert state.accepted == 0
-    assert sum(state.rejected.values()) == sent_peer + sent_foreign
-    assert state.rejected["foreign"] == sent_foreign
+    assert state.accepted == sent["genuine"] and state.lost == 0
+    assert state.rejected["foreign"] == sent["foreign"]
+    assert state.rejected["too_fast"] == sent["fast"]
+    assert state.rejected["sequence_jump"] == sent["far"]
+    assert state.rejected["outside_workspace"] == sent["absurd"]
+    wire = ("size", "magic", "version", "type", "crc", "non_finite", "field")
+    assert sum(state.rejected[kind] for kind in wire) == sent["fuzz"]
+    assert sum(state.rejected.values()) == sum(sent.values()) - sent["genuine"]
+    assert state.resynchronized == 0
+    np.testing.assert_allclose(hil.result.log["target_position_W"][-1], [1.8, 0.0, 1.5])
     assert abs(hil.timing.realtime_factor - 1.0) < 0.001
     assert not math.isnan(hil.timing.lateness_p99)
+
+
+_FORGER = textwrap.dedent(
+    """
+    import socket, sys, time
+    import numpy as np
+    from saros_drake.hil.auth import Signer
+    from saros_drake.hil.wire import TargetState, pack
+    port, count = int(sys.argv[1]), int(sys.argv[2])
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sock.bind(("127.0.0.1", 0))
+    sign = Signer(b"not the key, but long enough for one" * 2)
+    sys.stdin.readline()  # go
+    for i in range(count):  # newer, plausible, signed: with the wrong key
+        p = np.array([1.8, 0.3, 1.5])
+        datagram = sign(pack(TargetState(10**6 + i, 0.0, time.monotonic(), p, False)))
+        sock.sendto(datagram, ("127.0.0.1", port))
+        time.sleep(0.0002)
+    """
+)
+
+
+def test_with_a_key_the_loop_closes_and_forgeries_are_counted(epos_mock, tmp_path):
+    key_file = tmp_path / "key"
+    key_file.write_text("0123456789abcdef" * 4 + "\n")
+    script = tmp_path / "forger.py"
+    script.write_text(_FORGER)
+    mock = epos_mock("--rate", "100", "--duration", "2.0", "--key-file", str(key_file))
+    # Any port of 127.0.0.1 is let through the address check, so that the
+    # forgeries meet the signature check.
+    config, link = _open(
+        _reach_config(3.0),
+        io.StringIO(),
+        epos_address=mock.epos,
+        peer="127.0.0.1",
+        key_file=str(key_file),
+    )
+    forger = subprocess.Popen(
+        [sys.executable, str(script), str(link.receiver.address[1]), "2000"],
+        stdin=subprocess.PIPE,
+        text=True,
+    )
+
+    def go(cycle):
+        if cycle == 50:
+            forger.stdin.write("go\n")
+            forger.stdin.flush()
+
+    try:
+        hil = _run(config, link, stall=go)
+        forger.wait(timeout=20)
+    finally:
+        if forger.poll() is None:
+            forger.kill()
+    stats = mock.stop(interrupt=False)
+    assert int(stats["accepted"]) == int(stats["received"]) > 0  # our chaser states, signed
+    receiver = hil.receiver
+    assert receiver.accepted == int(stats["datagrams_sent"]) > 50
+    assert receiver.rejected["signature"] == 2000
+    assert sum(receiver.rejected.values()) == 2000
+    targets = hil.result.log["target_position_W"]
+    np.testing.assert_array_equal(targets, np.tile([1.8, 0.0, 1.5], (len(targets), 1)))

@@ -11,7 +11,7 @@ from pydrake.systems.analysis import Simulator
 from saros_drake.config import HilConfig
 from saros_drake.hil.publisher import EposPublisher, LinkFlags
 from saros_drake.hil.realtime import DeadlineMonitor, run_paced
-from saros_drake.hil.receiver import REJECTION_KINDS, EposReceiver
+from saros_drake.hil.receiver import REJECTION_KINDS, EposReceiver, LinkRules
 from saros_drake.hil.safety import SafetySupervisor
 from saros_drake.hil.wire import ChaserState, Status, TargetState, pack, unpack
 from saros_drake.kinematics import rotation_from_attitude_angles
@@ -32,6 +32,8 @@ class FakeSender:
 
 
 class FakeSocket:
+    address = ("127.0.0.1", 40001)
+
     def __init__(self):
         self.waiting = []
 
@@ -115,12 +117,18 @@ def test_publisher_never_sends_a_non_finite_pose():
         assert np.all(np.isfinite(np.frombuffer(datagram[16:136], dtype="<f8")))
 
 
-def _receiver(config=None):
+def _receiver(config=None, alerts=None):
     """The receiver alone in a Simulator: its periodic update drains the fake
     socket every 4 ms of simulated time."""
     config = config or HilConfig(epos_address="127.0.0.1:25000", stale_timeout=0.2)
     socket = FakeSocket()
-    receiver = EposReceiver(config, socket, initial_target_W=[1.0, 2.0, 3.0])
+    receiver = EposReceiver(
+        config,
+        socket,
+        initial_target_W=[1.0, 2.0, 3.0],
+        rules=LinkRules.from_config(config, PEER),
+        alerts=alerts,
+    )
     simulator = Simulator(receiver)
     simulator.Initialize()
     return receiver, simulator, socket
@@ -130,8 +138,9 @@ def _step(simulator, t):
     simulator.AdvanceTo(t + PERIOD / 2)  # past the update at t
 
 
-def _target(sequence, p=(1.8, 0.0, 1.5)):
-    return pack(TargetState(sequence, 0.0, 0.0, np.array(p, dtype=float), False))
+def _target(sequence, p=(1.8, 0.0, 1.5), send_time=None):
+    send_time = sequence * 0.02 if send_time is None else send_time
+    return pack(TargetState(sequence, 0.0, send_time, np.array(p, dtype=float), False))
 
 
 PEER = ("127.0.0.1", 40000)
@@ -161,28 +170,41 @@ def test_receiver_accepts_newer_and_counts_every_rejection_by_kind():
         (_target(8), PEER),  # accepted: 6 and 7 lost so far
         (_target(6), PEER),  # out of order (late, not lost)
         (_target(6), PEER),  # now a duplicate
+        (_target(3), PEER),  # before the stream's first number: a duplicate
         (bytes(corrupt), PEER),  # crc
-        (_target(9), ("10.0.0.9", 40000)),  # foreign
+        (_target(9), ("10.0.0.9", 40000)),  # foreign host
+        (_target(9), ("127.0.0.1", 40002)),  # foreign port
         (chaser, PEER),  # wrong message for this end
         (b"\x00" * 10, PEER),  # size
-        (_target(200, p=(0.5, 0.5, 0.5)), PEER),  # accepted: far ahead
-        (_target(100), PEER),  # replayed: older than the window
+        (_target(9, p=(1e30, 0.0, 0.0)), PEER),  # outside the workspace
+        (_target(9, p=(1.8, 0.5, 1.5)), PEER),  # 0.5 m in 0.02 s: too fast
+        (_target(200, p=(0.5, 0.5, 0.5)), PEER),  # a jump: not on one frame
+        (_target(100), PEER),  # another jump, not consecutive with 200
+        (_target(9, p=(1.8, 0.01, 1.5)), PEER),  # accepted: 1 cm in 0.02 s
     ]
     _step(simulator, 0.0)
     state = receiver.receiver_state(context)
     assert state.accepted == 3
     expected = dict.fromkeys(REJECTION_KINDS, 0)
     expected.update(
-        duplicate=2, out_of_order=1, crc=1, foreign=1, wrong_message=1, size=1, replayed=1
+        duplicate=3,
+        out_of_order=1,
+        crc=1,
+        foreign=2,
+        wrong_message=1,
+        size=1,
+        outside_workspace=1,
+        too_fast=1,
+        sequence_jump=2,
     )
     assert state.rejected == expected
-    assert state.accepted + sum(state.rejected.values()) == 11  # every datagram counted
-    assert state.lost == 1 + 191  # 7 (6 came late), and 9..199
+    assert state.accepted + sum(state.rejected.values()) == 16  # every datagram counted
+    assert state.lost == 1  # 7 (6 came late)
     np.testing.assert_allclose(
-        receiver.GetOutputPort("target_position_W").Eval(context), [0.5, 0.5, 0.5]
+        receiver.GetOutputPort("target_position_W").Eval(context), [1.8, 0.01, 1.5]
     )
     rejections = receiver.GetOutputPort("rejections").Eval(context)
-    assert rejections.sum() == 8
+    assert rejections.sum() == 13
 
 
 def test_receiver_goes_stale_and_maps_F_into_W():
@@ -312,6 +334,11 @@ def test_abort_policy_stops_after_consecutive_misses():
         {"epos_address": "nohost"},
         {"workspace_min_F": [0, 0, 9]},
         {"miss_policy": "pray"},
+        {"interface": "127.0.0.1:25000"},
+        {"listen_address": "nohost"},
+        {"target_workspace_min_F": [0, 0, 9]},
+        {"target_max_speed": 0.0},
+        {"first_target_timeout": -1.0},
     ],
 )
 def test_bad_hil_config_names_the_field(bad):
@@ -329,7 +356,8 @@ def test_hil_diagram_exports_the_simulation_port_names():
     from saros_drake.hil.diagram import HilLink, make_hil_diagram
     from saros_drake.hil.sockets import UdpReceiver, UdpSender
 
-    link = HilLink(UdpSender(("127.0.0.1", 9)), UdpReceiver(("127.0.0.1", 0)), LinkFlags())
+    sender = UdpSender(("127.0.0.1", 9))
+    link = HilLink(sender, UdpReceiver(sock=sender.socket), LinkFlags(), peer=sender.address)
     try:
         hil, _ = make_hil_diagram(SarosConfig(), link)
     finally:
