@@ -12,7 +12,12 @@ from saros_drake.diagram import add_saros
 from saros_drake.scenarios import SCENARIO_DIR, execute_scenario, resolve_scenario
 from saros_drake.systems.monitors import MONITOR_DERIVED_SIGNALS
 
-EXPECTED = [f"test{i}" for i in range(1, 7)] + [f"simulation{i}" for i in range(1, 6)]
+EXPECTED = (
+    [f"test{i}" for i in range(1, 7)]
+    + ["test6_cooperative"]
+    + [f"simulation{i}" for i in range(1, 6)]
+    + ["simulation5_cooperative"]
+)
 
 
 @functools.cache
