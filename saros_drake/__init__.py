@@ -1,7 +1,7 @@
 """saros_drake: SAROS (Satellite Attitude and RObot Simulator) as a Drake diagram.
 
 The public API: ``run_scenario``, ``list_scenarios``, ``add_saros``,
-``make_saros_diagram`` and the config types. The report's equations live in
+``make_saros_diagram``, ``make_simulator`` and the config types. The report's equations live in
 ``saros_drake.kinematics``, ``saros_drake.inertia`` and
 ``saros_drake.newton_euler`` (numpy only); the plant builder in
 ``saros_drake.model``.
@@ -30,6 +30,7 @@ _EXPORTS = {
     "Saros": "saros_drake.diagram",
     "add_saros": "saros_drake.diagram",
     "make_saros_diagram": "saros_drake.diagram",
+    "make_simulator": "saros_drake.diagram",
     "ScenarioResult": "saros_drake.scenarios",
     "list_scenarios": "saros_drake.scenarios",
     "run_scenario": "saros_drake.scenarios",
@@ -47,4 +48,5 @@ def __getattr__(name: str):
 
 
 def __dir__():
-    return sorted(list(globals()) + __all__)
+    # A name already imported is in globals() too: list each once.
+    return sorted(set(globals()) | set(__all__))

@@ -64,6 +64,7 @@ from pydrake.geometry import Meshcat, MeshcatVisualizer, MeshcatVisualizerParams
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.math import SpatialVelocity
 from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, MultibodyPlant
+from pydrake.systems.analysis import ApplySimulatorConfig, Simulator, SimulatorConfig
 from pydrake.systems.controllers import PidController
 from pydrake.systems.framework import (
     Context,
@@ -407,6 +408,51 @@ def set_initial_state(
     for joint, angle in zip(chaser.joints, initial.joint_positions, strict=True):
         joint.set_angle(plant_context, angle)
         joint.set_angular_rate(plant_context, 0.0)
+
+
+#: Inputs of :func:`add_saros` that may stay unconnected.
+OPTIONAL_INPUTS = ("attitude_feedforward_torque",)
+
+
+def simulator_config(config: SarosConfig, realtime_rate: float = 0.0) -> SimulatorConfig:
+    """The Simulator settings a SAROS run uses (``config.plant``)."""
+    plant = config.plant
+    return SimulatorConfig(
+        integration_scheme=plant.integration_scheme,
+        max_step_size=plant.max_step_size,
+        accuracy=plant.accuracy,
+        use_error_control=True,
+        target_realtime_rate=realtime_rate,
+    )
+
+
+def make_simulator(diagram: Diagram, saros: Saros, *, realtime_rate: float = 0.0) -> Simulator:
+    """A Simulator of ``diagram`` (which holds the systems of ``saros``) with
+    SAROS's integrator settings applied and ``saros.config.initial_state``
+    written into its context (velocities included, which have no default in
+    Drake), not yet initialized.
+
+    Raises:
+        ValueError: naming the :data:`INPUT_NAMES` entry of an input that is
+            neither connected nor exported (before any simulated time
+            passes, instead of Drake's message about an internal port at the
+            first step).
+    """
+    simulator = Simulator(diagram)
+    ApplySimulatorConfig(simulator_config(saros.config, realtime_rate), simulator)
+    context = simulator.get_mutable_context()
+    for name, port in saros.inputs.items():
+        # An input the diagram exports under its own name is the caller's to
+        # fix in the simulator's context (Drake's message then names it).
+        if name in OPTIONAL_INPUTS or diagram.HasInputPort(name):
+            continue
+        if not port.HasValue(port.get_system().GetMyContextFromRoot(context)):
+            raise ValueError(
+                f"SAROS input {name!r} is not connected: connect saros.inputs[{name!r}] "
+                "to a source (or export it and fix its value) before simulating"
+            )
+    saros.set_initial_state(context)
+    return simulator
 
 
 def make_saros_diagram(

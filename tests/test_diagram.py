@@ -4,11 +4,11 @@ against independent computations (the plant's own functions, Newton-Euler)."""
 import numpy as np
 import pytest
 from pydrake.math import RigidTransform
-from pydrake.systems.analysis import Simulator
+from pydrake.systems.analysis import RungeKutta3Integrator, Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput
 
-from saros_drake import INPUT_NAMES, OUTPUT_NAMES, SarosConfig, make_saros_diagram
+from saros_drake import INPUT_NAMES, OUTPUT_NAMES, SarosConfig, make_saros_diagram, make_simulator
 from saros_drake.config import Event
 from saros_drake.diagram import add_saros
 from saros_drake.kinematics import attitude_angles
@@ -233,3 +233,34 @@ def test_attitude_torque_reaches_the_plant_as_the_pids_spatial_force(mid_reach):
         )
         expected = plant.EvalTimeDerivatives(alone).CopyToVector()
         np.testing.assert_allclose(in_diagram, expected, rtol=1e-12, atol=1e-14)
+
+
+def test_make_simulator_applies_initial_velocities_and_integrator():
+    config = SarosConfig()
+    config.initial_state.angular_velocity_S = [0.01, -0.02, 0.005]
+    config.initial_state.velocity_W = [0.1, 0.0, -0.05]
+    diagram, saros = make_saros_diagram(config)
+    simulator = make_simulator(diagram, saros)
+    plant_context = saros.plant.GetMyContextFromRoot(simulator.get_context())
+    V_WS = saros.plant.EvalBodySpatialVelocityInWorld(plant_context, saros.chaser.satellite)
+    R_WS = saros.plant.EvalBodyPoseInWorld(plant_context, saros.chaser.satellite).rotation()
+    np.testing.assert_allclose(R_WS.inverse() @ V_WS.rotational(), [0.01, -0.02, 0.005], atol=1e-15)
+    np.testing.assert_allclose(V_WS.translational(), [0.1, 0.0, -0.05], atol=1e-15)
+    integrator = simulator.get_integrator()
+    assert isinstance(integrator, RungeKutta3Integrator)
+    assert integrator.get_target_accuracy() == config.plant.accuracy
+    assert integrator.get_maximum_step_size() == config.plant.max_step_size
+
+    # In a builder of the caller's: an input left open is named by its
+    # exported name before any simulated time passes.
+    builder = DiagramBuilder()
+    saros = add_saros(builder, SarosConfig())
+    for name, value in (
+        ("attitude_command", [0.0, 0.0, 0.0]),
+        ("target_position_W", [3.0, 0.0, 1.5]),
+        ("satellite_control_enable", [1.0]),
+    ):
+        source = builder.AddSystem(ConstantVectorSource(value))
+        builder.Connect(source.get_output_port(), saros.inputs[name])
+    with pytest.raises(ValueError, match="SAROS input 'robot_enable' is not connected"):
+        make_simulator(builder.Build(), saros)
