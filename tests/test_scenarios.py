@@ -56,8 +56,7 @@ def test_whole_log_invariants(name):
     and the actuator saturation hold over every sample."""
     result = _run(name)
     log = result.log
-    com = log["ensemble_com_W"]
-    assert np.max(np.linalg.norm(com - com[0], axis=1)) <= 1e-5
+    assert np.max(log["com_drift"]) <= 1e-5
     for ratio in (
         "joint_velocity_limit_ratio",
         "joint_acceleration_limit_ratio",
@@ -102,6 +101,11 @@ def test_log_has_every_documented_signal():
         "ensemble_inertia_S",
         "satellite_control_on",
         "robot_on",
+        "angular_momentum_W",
+        "actuator_impulse_W",
+        "momentum_balance_residual",
+        "com_drift",
+        "robot_torque_consistency",
     ):
         assert name in log, name
         assert len(log[name]) == len(log["time"])
@@ -115,8 +119,9 @@ def test_phantom_limb_attitude_moves_while_the_com_stays():
     log = _run("test4").log
     change = np.linalg.norm(log["attitude_angles"][-1] - log["attitude_angles"][0])
     assert change > 0.05  # rad, measured 0.094
-    com = log["ensemble_com_W"]
-    assert np.max(np.linalg.norm(com - com[0], axis=1)) < 1e-7
+    assert np.max(log["com_drift"]) < 1e-7
+    # measured 3.7e-6 N·m·s, while the satellite alone carries up to 6 N·m·s
+    assert np.max(np.linalg.norm(log["angular_momentum_W"], axis=1)) < 1e-5
 
 
 def _drifting_reach(dynamic_correction: bool):

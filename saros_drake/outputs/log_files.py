@@ -36,6 +36,14 @@ robot_on                          robot_on (robot trigger, 0/1)                 
 joint_velocity_limit_ratio        joint{1,2,3}_velocity_limit_ratio (|θ̇_d|/v_max)      -
 joint_acceleration_limit_ratio    joint{1,2,3}_acceleration_limit_ratio               -
 joint_jerk_limit_ratio            joint{1,2,3}_jerk_limit_ratio                       -
+angular_momentum_W                angular_momentum_W_{x,y,z}_Nms (the chaser's h      N·m·s
+                                  about W's origin, in W)
+actuator_impulse_W                actuator_impulse_W_{x,y,z}_Nms (∫τ_act,W dt)        N·m·s
+momentum_balance_residual         momentum_balance_residual (|h - h(0) - ∫τ dt|,      -
+                                  relative to the momentum the bodies carry)
+com_drift                         com_drift_m (‖p_WCcm(t) - p_WCcm(0)‖)               m
+robot_torque_consistency          robot_torque_consistency_{x,y,z}_Nm (residual of    N·m
+                                  the satellite's Euler equation about its CoM, in S)
 plant_state                       state_satellite_{qw,qx,qy,qz,x,y,z}, state_joint    Drake
                                   {1,2,3}_q, state_satellite_{wx,...,vz},             units
                                   state_joint{1,2,3}_w (the plant's [q; v])
@@ -98,6 +106,11 @@ LOG_COLUMNS: dict[str, list[str]] = {
     "joint_velocity_limit_ratio": _joint("velocity_limit", "ratio"),
     "joint_acceleration_limit_ratio": _joint("acceleration_limit", "ratio"),
     "joint_jerk_limit_ratio": _joint("jerk_limit", "ratio"),
+    "angular_momentum_W": _xyz("angular_momentum_W", "Nms"),
+    "actuator_impulse_W": _xyz("actuator_impulse_W", "Nms"),
+    "momentum_balance_residual": ["momentum_balance_residual"],
+    "com_drift": ["com_drift_m"],
+    "robot_torque_consistency": _xyz("robot_torque_consistency", "Nm"),
     "plant_state": [f"state_{name}" for name in STATE_NAMES],
 }
 

@@ -27,3 +27,23 @@ scenario:
       signal: joint_velocities
       metric: max_abs
       threshold: 1.0e-9
+    - name: momentum balance
+      description: "the attitude torque is the only external load: dh/dt = τ_act,W, to 1e-6 of the momentum the bodies carry"
+      # Measured exactly 0 here: nothing moves.
+      signal: momentum_balance_residual
+      metric: max_abs
+      threshold: 1.0e-6
+    - name: ensemble CoM fixed
+      description: "no external force: the ensemble CoM stays fixed in W"
+      signal: com_drift
+      metric: max_abs
+      threshold: 1.0e-5
+    - name: robot torque consistency
+      description: "the satellite's Euler equation about its CoM balances with the arm's torque on it"
+      # Measured exactly 0 here, 4.4e-15 N·m at worst (Simulations 2, 5): rounding, the
+      # arm's load comes from the plant's own accelerations; the arm stays off here.
+      # 1e-12 N·m is 230 times the worst (10 times would be within the rounding of the
+      # 20 N·m actuator terms on another build).
+      signal: robot_torque_consistency
+      metric: max_abs
+      threshold: 1.0e-12

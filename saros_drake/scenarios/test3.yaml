@@ -23,3 +23,25 @@ scenario:
       signal: actuator_torque
       metric: max_abs
       threshold: 20.0
+    - name: momentum balance
+      description: "the attitude torque is the only external load: dh/dt = τ_act,W, to 1e-6 of the momentum the bodies carry"
+      # Measured 8.0e-9 here (6.8e-7 at worst, test6): the integrator's error,
+      # in proportion to plant.accuracy (1e-5; test6 at 1e-6: 7.8e-8).
+      signal: momentum_balance_residual
+      metric: max_abs
+      threshold: 1.0e-6
+    - name: ensemble CoM fixed
+      description: "no external force: the ensemble CoM stays fixed in W"
+      signal: com_drift
+      metric: max_abs
+      threshold: 1.0e-5
+    - name: robot torque consistency
+      description: "the satellite's Euler equation about its CoM balances with the arm's torque on it"
+      # Measured 4.5e-19 N·m here, 4.4e-15 N·m at worst (Simulations 2, 5): rounding,
+      # the arm's load comes from the plant's own accelerations; the arm's torque on the
+      # satellite reaches 0.00017 N·m, and a flipped reaction sign leaves twice that.
+      # 1e-12 N·m is 230 times the worst (10 times would be within the rounding of the
+      # 20 N·m actuator terms on another build).
+      signal: robot_torque_consistency
+      metric: max_abs
+      threshold: 1.0e-12
