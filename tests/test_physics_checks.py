@@ -223,3 +223,23 @@ def test_nothing_moving_is_an_exact_zero():
     log = _run("test1").log
     for signal in (*PHYSICS_CHECKS, "angular_momentum_W", "actuator_impulse_W"):
         assert np.all(log[signal] == 0.0), signal
+
+
+def test_the_logged_joint_acceleration_is_the_derivative_of_the_joint_rate():
+    """θ̈ (the plant's generalized accelerations) against a central finite
+    difference of θ̇, logged at 1/256 s over the first 20 s of test6's reach.
+    Needs a servo that follows a smooth plan: measured correlation 0.999998
+    or more per joint, RMS difference 1.8e-5 to 3.9e-5 rad/s² (θ̈ itself
+    7.5e-3 to 2.0e-2 RMS). The generator before the plan's polynomial
+    reference (7e7501f) stepped the servo's reference at 8 Hz, and θ̈ jumped
+    with it: correlation 0.957, RMS difference 1.5e-2 rad/s²."""
+    log = _run("test6", log_period=1.0 / 256.0).log
+    t, rate, acceleration = log["time"], log["joint_velocities"], log["joint_accelerations"]
+    difference = (rate[2:] - rate[:-2]) / (t[2:] - t[:-2])[:, None]
+    acceleration = acceleration[1:-1]
+    for joint in range(3):
+        correlation = np.corrcoef(difference[:, joint], acceleration[:, joint])[0, 1]
+        rms = np.sqrt(np.mean((difference[:, joint] - acceleration[:, joint]) ** 2))
+        print(f"\njoint {joint + 1}: correlation {correlation:.6f}, RMS difference {rms:.2g}")
+        assert correlation > 0.99
+        assert rms < 4e-4  # rad/s², 10 times the worst measured

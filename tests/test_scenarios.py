@@ -18,6 +18,9 @@ EXPECTED = (
     + [f"simulation{i}" for i in range(1, 6)]
     + ["simulation5_cooperative"]
 )
+#: The scenarios whose arm moves: they judge the plant's joints against
+#: ruckig's plan, and the plan against its own limits.
+ARM_MOVES = ["test4", "test5", "test6", "simulation3", "simulation4", "simulation5"]
 
 
 @functools.cache
@@ -38,8 +41,8 @@ def test_shipped_scenarios_are_the_test_plan_and_the_simulations():
 def test_scenario_meets_its_criteria(name):
     result = _run(name)
     report = "\n".join(
-        f"  {'PASS' if c.passed else 'FAIL'} {c.name}: {c.measured:.6g} {c.comparison} "
-        f"{c.threshold:.6g}"
+        f"  {'PASS' if c.passed else 'FAIL'} {c.name}: {c.measured:.12g} {c.comparison} "
+        f"{c.threshold:.12g}"
         for c in result.criteria
     )
     print(
@@ -50,17 +53,31 @@ def test_scenario_meets_its_criteria(name):
     assert len(result.criteria) == len(result.config.scenario.criteria)
 
 
+@pytest.mark.parametrize("name", ARM_MOVES)
+def test_moving_arm_scenarios_judge_the_plant_against_ruckigs_plan(name):
+    signals = {c.signal for c in resolve_scenario(name).scenario.criteria}
+    assert {
+        "joint_velocity_limit_ratio",
+        "joint_acceleration_limit_ratio",
+        "joint_position_error",
+        "joint_velocity_error",
+        "ruckig_velocity_limit_ratio",
+        "ruckig_acceleration_limit_ratio",
+        "ruckig_jerk_limit_ratio",
+    } <= signals
+
+
 @pytest.mark.parametrize("name", EXPECTED)
 def test_whole_log_invariants(name):
-    """No external force ever acts: the CoM stays put. The ruckig limits
-    and the actuator saturation hold over every sample."""
+    """No external force ever acts: the CoM stays put. ruckig's reference
+    keeps its limits and the actuator saturation holds over every sample."""
     result = _run(name)
     log = result.log
     assert np.max(log["com_drift"]) <= 1e-5
     for ratio in (
-        "joint_velocity_limit_ratio",
-        "joint_acceleration_limit_ratio",
-        "joint_jerk_limit_ratio",
+        "ruckig_velocity_limit_ratio",
+        "ruckig_acceleration_limit_ratio",
+        "ruckig_jerk_limit_ratio",
     ):
         assert np.max(log[ratio]) <= 1.0 + 1e-9, ratio
     limit = np.asarray(result.config.attitude_control.torque_limit)
@@ -101,6 +118,8 @@ def test_log_has_every_documented_signal():
         "ensemble_inertia_S",
         "satellite_control_on",
         "robot_on",
+        "joint_position_error",
+        "joint_velocity_error",
         "angular_momentum_W",
         "actuator_impulse_W",
         "momentum_balance_residual",

@@ -33,9 +33,16 @@ ensemble_inertia_S                ensemble_inertia_{xx,xy,...,zz}_kgm2 (about Co
 satellite_position_W              satellite_{x,y,z}_m (CoM of the satellite, in W)    m
 satellite_control_on              satellite_control_on (propulsion trigger, 0/1)      -
 robot_on                          robot_on (robot trigger, 0/1)                       -
-joint_velocity_limit_ratio        joint{1,2,3}_velocity_limit_ratio (|θ̇_d|/v_max)      -
-joint_acceleration_limit_ratio    joint{1,2,3}_acceleration_limit_ratio               -
-joint_jerk_limit_ratio            joint{1,2,3}_jerk_limit_ratio                       -
+joint_velocity_limit_ratio        joint{1,2,3}_velocity_limit_ratio (|θ̇|/v_max)       -
+joint_acceleration_limit_ratio    joint{1,2,3}_acceleration_limit_ratio (|θ̈|/a_max)   -
+ruckig_velocity_limit_ratio       joint{1,2,3}_ruckig_velocity_limit_ratio            -
+                                  (|θ̇_d|/v_max)
+ruckig_acceleration_limit_ratio   joint{1,2,3}_ruckig_acceleration_limit_ratio        -
+                                  (|θ̈_d|/a_max)
+ruckig_jerk_limit_ratio           joint{1,2,3}_ruckig_jerk_limit_ratio                -
+                                  (|Δθ̈_d/Δt|/j_max)
+joint_position_error              joint{1,2,3}_position_error_rad (θ - θ_d)           rad
+joint_velocity_error              joint{1,2,3}_velocity_error_rad_per_s (θ̇ - θ̇_d)     rad/s
 angular_momentum_W                angular_momentum_W_{x,y,z}_Nms (the chaser's h      N·m·s
                                   about W's origin, in W)
 actuator_impulse_W                actuator_impulse_W_{x,y,z}_Nms (∫τ_act,W dt)        N·m·s
@@ -105,7 +112,11 @@ LOG_COLUMNS: dict[str, list[str]] = {
     "robot_on": ["robot_on"],
     "joint_velocity_limit_ratio": _joint("velocity_limit", "ratio"),
     "joint_acceleration_limit_ratio": _joint("acceleration_limit", "ratio"),
-    "joint_jerk_limit_ratio": _joint("jerk_limit", "ratio"),
+    "ruckig_velocity_limit_ratio": _joint("ruckig_velocity_limit", "ratio"),
+    "ruckig_acceleration_limit_ratio": _joint("ruckig_acceleration_limit", "ratio"),
+    "ruckig_jerk_limit_ratio": _joint("ruckig_jerk_limit", "ratio"),
+    "joint_position_error": _joint("position_error", "rad"),
+    "joint_velocity_error": _joint("velocity_error", "rad_per_s"),
     "angular_momentum_W": _xyz("angular_momentum_W", "Nms"),
     "actuator_impulse_W": _xyz("actuator_impulse_W", "Nms"),
     "momentum_balance_residual": ["momentum_balance_residual"],

@@ -45,13 +45,21 @@ SEQUENCER_OUTPUTS = {
 }
 
 
+#: ruckig's reference against its own limits: signal -> the limit's name.
+RUCKIG_LIMIT_RATIOS = {
+    "ruckig_velocity_limit_ratio": "velocity",
+    "ruckig_acceleration_limit_ratio": "acceleration",
+    "ruckig_jerk_limit_ratio": "jerk",
+}
 #: The checks every run makes of its own physics (see :func:`physics_checks`).
 PHYSICS_CHECKS = ("momentum_balance_residual", "com_drift", "robot_torque_consistency")
 #: Signals computed from the others after the run.
 DERIVED_SIGNALS = (
     "joint_velocity_limit_ratio",
     "joint_acceleration_limit_ratio",
-    "joint_jerk_limit_ratio",
+    *RUCKIG_LIMIT_RATIOS,
+    "joint_position_error",
+    "joint_velocity_error",
     "reach_error",
     "angular_momentum_W",
     "actuator_impulse_W",
@@ -298,7 +306,7 @@ def execute_scenario(
     # The log is part of the run's cost: its monitor signals are derived
     # from the recorded inputs here.
     log = _collect_log(scenario, context)
-    _add_limit_ratios(log, config)
+    _add_joint_signals(log, config)
     _add_reach(log)
     log.update(
         physics_checks(log, *_applied_torque_record(log, scenario.torque_logger.FindLog(context)))
@@ -378,24 +386,25 @@ def _collect_log(scenario: ScenarioDiagram, root_context) -> dict[str, np.ndarra
     return log
 
 
-def _add_limit_ratios(log: dict[str, np.ndarray], config: SarosConfig) -> None:
-    """Adds how much of its ruckig limit each joint used: |θ̇_d|/v_max,
-    |θ̈_d|/a_max and |Δθ̈_d/Δt|/j_max (1.0 = at the limit)."""
+def _add_joint_signals(log: dict[str, np.ndarray], config: SarosConfig) -> None:
+    """Adds how much of its ruckig limit each joint used, the plant's
+    (|θ̇|/v_max, |θ̈|/a_max) and ruckig's reference's (|θ̇_d|/v_max,
+    |θ̈_d|/a_max, |Δθ̈_d/Δt|/j_max; 1.0 = at the limit), and the tracking
+    errors θ - θ_d, θ̇ - θ̇_d."""
     limits = config.joint_trajectory
-    log["joint_velocity_limit_ratio"] = np.abs(log["desired_joint_velocities"]) / np.asarray(
-        limits.max_velocity
-    )
-    log["joint_acceleration_limit_ratio"] = np.abs(log["desired_joint_accelerations"]) / np.asarray(
-        limits.max_acceleration
-    )
+    v_max, a_max = np.asarray(limits.max_velocity), np.asarray(limits.max_acceleration)
+    log["joint_velocity_limit_ratio"] = np.abs(log["joint_velocities"]) / v_max
+    log["joint_acceleration_limit_ratio"] = np.abs(log["joint_accelerations"]) / a_max
+    log["ruckig_velocity_limit_ratio"] = np.abs(log["desired_joint_velocities"]) / v_max
+    log["ruckig_acceleration_limit_ratio"] = np.abs(log["desired_joint_accelerations"]) / a_max
+    # θ̈_d is the plan at the sample's time (the generator's polynomial
+    # between its samples): its difference over any log interval is the
+    # plan's mean jerk there.
     jerk = np.zeros_like(log["desired_joint_accelerations"])
-    if len(log["time"]) > 1:
-        # θ̈_d changes only at the generator's samples: a log sampled faster
-        # than that sees each change within one log interval, but it took a
-        # generator period.
-        interval = np.maximum(np.diff(log["time"]), limits.period)
-        jerk[1:] = np.diff(log["desired_joint_accelerations"], axis=0) / interval[:, None]
-    log["joint_jerk_limit_ratio"] = np.abs(jerk) / np.asarray(limits.max_jerk)
+    jerk[1:] = np.diff(log["desired_joint_accelerations"], axis=0) / np.diff(log["time"])[:, None]
+    log["ruckig_jerk_limit_ratio"] = np.abs(jerk) / np.asarray(limits.max_jerk)
+    log["joint_position_error"] = log["joint_positions"] - log["desired_joint_positions"]
+    log["joint_velocity_error"] = log["joint_velocities"] - log["desired_joint_velocities"]
 
 
 def _add_reach(log: dict[str, np.ndarray]) -> None:

@@ -67,22 +67,45 @@ scenario:
       signal: joint_velocities
       metric: final_abs
       threshold: 1.0e-4
-    - name: ruckig velocity limit
-      signal: joint_velocity_limit_ratio
-      metric: max_abs
-      threshold: 1.000000001
-    - name: ruckig acceleration limit
-      signal: joint_acceleration_limit_ratio
-      metric: max_abs
-      threshold: 1.000000001
-    - name: ruckig jerk limit
-      signal: joint_jerk_limit_ratio
-      metric: max_abs
-      threshold: 1.000000001
     - name: torque within saturation
       signal: actuator_torque
       metric: max_abs
       threshold: 20.0
+    - name: ruckig reference velocity limit
+      description: "ruckig's reference stays within its velocity limit (it runs at it, by construction)"
+      signal: ruckig_velocity_limit_ratio
+      metric: max_abs
+      threshold: 1.000000001
+    - name: ruckig reference acceleration limit
+      signal: ruckig_acceleration_limit_ratio
+      metric: max_abs
+      threshold: 1.000000001
+    - name: ruckig reference jerk limit
+      signal: ruckig_jerk_limit_ratio
+      metric: max_abs
+      threshold: 1.000000001
+    - name: plant joint velocity limit
+      description: "the plant's joints stay within 5 % of ruckig's velocity limit"
+      signal: joint_velocity_limit_ratio
+      metric: max_abs
+      threshold: 1.05
+    - name: plant joint acceleration limit
+      description: "the plant's joints stay within 5 % of ruckig's acceleration limit"
+      signal: joint_acceleration_limit_ratio
+      metric: max_abs
+      threshold: 1.05
+    - name: joint tracking, position
+      description: "the plant follows ruckig's plan within 1 mrad while the arm moves"
+      signal: joint_position_error
+      metric: max_abs
+      start: 100.0
+      threshold: 1.0e-3
+    - name: joint tracking, velocity
+      description: "the plant follows ruckig's plan within 1 mrad/s while the arm moves"
+      signal: joint_velocity_error
+      metric: max_abs
+      start: 100.0
+      threshold: 1.0e-3
     - name: momentum balance
       description: "the attitude torque is the only external load: dh/dt = τ_act,W, to 1e-6 of the momentum the bodies carry"
       # Measured 3.0e-7 here (6.8e-7 at worst, test6): the integrator's error,
