@@ -17,6 +17,8 @@ from pathlib import Path
 
 import numpy as np
 
+from saros_drake.scenarios import MOMENTUM_FLOOR, RUCKIG_LIMIT_RATIOS
+
 FATAL, SEVERE, MINOR = "FATAL", "SEVERE", "MINOR"
 _CLASSIFICATION_TEXT = {
     FATAL: "FATAL, test could not be completed.",
@@ -84,6 +86,35 @@ def _check(box: bool) -> str:
     return "[x]" if box else "[ ]"
 
 
+def measured_text(criterion) -> str:
+    """A criterion's measured value as the protocol states it. ruckig's
+    reference runs at its own limits by construction, so for it the ratio
+    is said in words ("1 <= 1" would say nothing of the plant, which has
+    criteria of its own)."""
+    limit = RUCKIG_LIMIT_RATIOS.get(criterion.signal)
+    if limit is None or not criterion.passed:
+        return f"{criterion.measured:.6g}"
+    # 0.9995 and above shows as 1.000.
+    where = "at its limit, by construction" if criterion.measured >= 0.9995 else "below its limit"
+    return f"ruckig reference {limit} ratio {criterion.measured:.3f} ({where})"
+
+
+def physics_lines(log) -> list[str]:
+    """One line per check every run makes of its own physics (the signals
+    of ``saros_drake.scenarios.PHYSICS_CHECKS``), whatever its criteria."""
+    momentum = np.max(np.linalg.norm(log["angular_momentum_W"], axis=1))
+    robot = np.max(np.abs(log["robot_torque_on_satellite"]))
+    return [
+        f"- Momentum balance: |h - h(0) - ∫τ_act,W dt| at most "
+        f"{np.max(log['momentum_balance_residual']):.2g} of the momentum the bodies carry "
+        f"(or of {MOMENTUM_FLOOR:g} N·m·s if less; the chaser's |h| up to {momentum:.3g} N·m·s).",
+        f"- Ensemble CoM drift: at most {np.max(log['com_drift']):.2g} m.",
+        f"- Robot torque consistency (the satellite's Euler equation about its CoM): "
+        f"at most {np.max(np.abs(log['robot_torque_consistency'])):.2g} N·m, "
+        f"the arm's torque on the satellite up to {robot:.3g} N·m.",
+    ]
+
+
 def protocol_markdown(result, files: dict[str, str], extras: ProtocolExtras | None = None) -> str:
     """The filled-in protocol as Markdown.
 
@@ -148,8 +179,9 @@ def protocol_markdown(result, files: dict[str, str], extras: ProtocolExtras | No
     for c in result.criteria:
         lines.append(
             f"| {c.name} | {c.signal} | {c.metric} | {c.comparison} {c.threshold:.6g} "
-            f"| {c.measured:.6g} | {'pass' if c.passed else '**FAIL**'} |"
+            f"| {measured_text(c)} | {'pass' if c.passed else '**FAIL**'} |"
         )
+    lines += ["", "## Physics checks", "", *physics_lines(result.log)]
     for title, body in extras.sections.items():
         lines += ["", f"## {title}", "", body]
     figures = [(label, path) for label, path in files.items() if str(path).endswith(".png")]
