@@ -3,7 +3,9 @@
 :func:`write_figures` writes one PNG per figure kind of :data:`FIGURE_FILES`
 into a directory and returns ``{kind: path}``. Kinds and file names are
 stable (the run protocol links them); :data:`REPORT_FIGURES` says which
-report figures each kind reproduces.
+report figures each kind reproduces. :func:`write_attitude_error_comparison`
+draws the attitude error of two runs on one plot (:data:`COMPARISON_FILE`,
+for a scenario that names ``scenario.compare_with``).
 
 Every time plot marks the trigger changes (``result.switch_times``) with a
 dotted vertical line and a numbered tag; the key below the plot gives each
@@ -40,6 +42,11 @@ FIGURE_FILES = {
     "ensemble_inertia": "ensemble_inertia.png",
     "ensemble_com_3d": "ensemble_com_3d.png",
 }
+
+#: The attitude error of a run and of the scenario it is compared with.
+COMPARISON_FILE = "attitude_error_comparison.png"
+#: What the comparison reads from each log.
+COMPARISON_SIGNALS = {"attitude_angles": 3, "attitude_command": 3}
 
 #: Figure kind -> the report figures it reproduces, as (figure number,
 #: scenario that plays that figure's simulation, or None for chapter 2).
@@ -142,15 +149,55 @@ def write_figures(result, out_dir: Path) -> dict[str, Path]:
     plot = _Plotter(result, log)
     paths = {}
     for kind, file_name in FIGURE_FILES.items():
-        figure = _DRAW[kind](plot)
-        path = out_dir / file_name
-        figure.savefig(path, dpi=DPI, pil_kwargs={"compress_level": PNG_COMPRESSION})
-        figure.clear()  # drop the artists now; the figure is not in pyplot's registry.
-        paths[kind] = path
+        paths[kind] = _save(_DRAW[kind](plot), out_dir / file_name)
     return paths
 
 
-def _checked_log(log) -> dict[str, np.ndarray]:
+def attitude_error_comparison(log, name: str, other_log, other_name: str) -> Figure:
+    """The attitude error (attitude_angles - attitude_command, each 1-2-3
+    angle wrapped to [-π, π), in mrad) of two runs, one panel per angle:
+    ``name``'s solid, ``other_name``'s dashed, each on its own time axis.
+
+    Raises:
+        ValueError: as :func:`write_figures`, for a log that lacks a signal.
+    """
+    runs = [
+        (_checked_log(log, COMPARISON_SIGNALS), name, "-"),
+        (_checked_log(other_log, COMPARISON_SIGNALS), other_name, "--"),
+    ]
+    figure = Figure(figsize=TALL, dpi=DPI, layout="constrained")
+    FigureCanvasAgg(figure)
+    axes = figure.subplots(3, 1, sharex=True)
+    figure.suptitle(f"attitude error (angle - command): {name} and {other_name}", fontsize=11)
+    for checked, label, linestyle in runs:
+        error = checked["attitude_angles"] - checked["attitude_command"]
+        error_mrad = 1e3 * ((error + np.pi) % (2.0 * np.pi) - np.pi)
+        for ax, values, colour in zip(axes, error_mrad.T, COLOURS, strict=True):
+            ax.plot(checked["time"], values, color=colour, linestyle=linestyle, label=label)
+    for ax, angle in zip(axes, ("roll", "pitch", "yaw"), strict=True):
+        ax.set_ylabel(f"{angle} error (mrad)")
+        ax.grid(True, alpha=0.3)
+        ax.legend(loc="best", fontsize=8)
+    axes[-1].set_xlabel("time (s)")
+    return figure
+
+
+def write_attitude_error_comparison(
+    log, name: str, other_log, other_name: str, out_dir: Path
+) -> Path:
+    """Writes :func:`attitude_error_comparison` as :data:`COMPARISON_FILE`
+    into ``out_dir``; returns its path."""
+    figure = attitude_error_comparison(log, name, other_log, other_name)
+    return _save(figure, Path(out_dir) / COMPARISON_FILE)
+
+
+def _save(figure: Figure, path: Path) -> Path:
+    figure.savefig(path, dpi=DPI, pil_kwargs={"compress_level": PNG_COMPRESSION})
+    figure.clear()  # drop the artists now; the figure is not in pyplot's registry.
+    return path
+
+
+def _checked_log(log, required=REQUIRED_SIGNALS) -> dict[str, np.ndarray]:
     if "time" not in log:
         raise ValueError("result.log has no 'time' signal")
     time = np.asarray(log["time"], dtype=float)
@@ -160,7 +207,7 @@ def _checked_log(log) -> dict[str, np.ndarray]:
             "at least 2 samples"
         )
     checked = {"time": time}
-    for name, width in REQUIRED_SIGNALS.items():
+    for name, width in required.items():
         if name not in log:
             raise ValueError(f"result.log has no {name!r} signal, which the figures plot")
         values = np.asarray(log[name], dtype=float)

@@ -3,7 +3,9 @@
 ``write_run_files(result, out_dir)`` writes:
 
 * ``log.csv``, ``log.npz``: every logged signal (columns: ``log_files``);
-* one PNG per figure kind of the report's chapter 3 (``figures``);
+* one PNG per figure kind of the report's chapter 3 (``figures``), and
+  ``attitude_error_comparison.png`` when the scenario names another in
+  ``scenario.compare_with`` (which is then run for as long as this one);
 * ``replay.html``: an offline Meshcat replay of the run (``replay``);
 * ``protocol.md``: the Appendix A test protocol, filled in (``protocol``).
 """
@@ -13,6 +15,7 @@ from pathlib import Path
 
 from saros_drake.outputs.log_files import write_log
 from saros_drake.outputs.protocol import ProtocolExtras, write_protocol
+from saros_drake.scenarios import run_scenario
 
 
 def default_run_dir(scenario_name: str, root: Path = Path("runs")) -> Path:
@@ -42,6 +45,8 @@ def write_run_files(
     csv_path, npz_path = write_log(result.log, out_dir)
     files: dict[str, Path] = {"log": csv_path, "log_npz": npz_path}
     files.update(write_figures(result, out_dir))
+    if result.config.scenario.compare_with:
+        files["attitude_error_comparison"] = write_comparison(result, out_dir)
     if replay:
         from saros_drake.outputs.replay import write_replay
 
@@ -49,3 +54,19 @@ def write_run_files(
     relative = {label: path.relative_to(out_dir).as_posix() for label, path in files.items()}
     files["protocol"] = write_protocol(result, out_dir, relative, extras)
     return files
+
+
+def write_comparison(result, out_dir: Path) -> Path:
+    """Runs the scenario ``result`` is compared with, as long as ``result``
+    ran, and writes both runs' attitude errors on one plot into ``out_dir``.
+
+    Raises:
+        ConfigError: naming the scenario, if it cannot be run.
+    """
+    from saros_drake.outputs.figures import write_attitude_error_comparison
+
+    scenario = result.config.scenario
+    other = run_scenario(scenario.compare_with, duration=scenario.duration)
+    return write_attitude_error_comparison(
+        result.log, scenario.name, other.log, other.config.scenario.name, Path(out_dir)
+    )

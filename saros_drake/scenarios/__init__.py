@@ -86,6 +86,19 @@ def check_criteria_signals(config: SarosConfig) -> None:
                 )
 
 
+def check_compare_with(config: SarosConfig) -> None:
+    """Raises ConfigError, naming the field, if the scenario ``config`` is
+    compared with cannot be resolved (before the run, not after it)."""
+    other = config.scenario.compare_with
+    if other:
+        try:
+            resolve_scenario(other)
+        except ConfigError as error:
+            raise ConfigError(
+                f"scenario {config.scenario.name!r}: scenario.compare_with: {error}"
+            ) from None
+
+
 def list_scenarios() -> list[str]:
     """The names of the shipped scenarios, in test-plan order."""
     names = [path.stem for path in SCENARIO_DIR.glob("*.yaml")]
@@ -361,6 +374,7 @@ def run_scenario(
     if duration is not None:
         config = shortened(config, duration)
     check_criteria_signals(config)
+    check_compare_with(config)
     if not (realtime_rate >= 0.0 and np.isfinite(realtime_rate)):
         raise ConfigError(f"realtime_rate must be a finite number >= 0, got {realtime_rate!r}")
     result, _ = execute_scenario(

@@ -1,5 +1,6 @@
 """The chapter 3 figures: every kind is written, readable and not blank, from
-a real (short) run, from constant and all-zero logs, and bad logs are refused."""
+a real (short) run, from constant and all-zero logs, and bad logs are refused;
+the attitude error comparison of two runs draws both, with their data."""
 
 import dataclasses
 import time
@@ -10,15 +11,18 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pytest
 
-from saros_drake import run_scenario
+from saros_drake import ConfigError, run_scenario
 from saros_drake.config import Event
 from saros_drake.outputs.figures import (
+    COMPARISON_FILE,
     FIGURE_FILES,
     REPORT_FIGURES,
     _length_unit,
     _tag_rows,
+    attitude_error_comparison,
     write_figures,
 )
+from saros_drake.outputs.run_files import write_run_files
 from saros_drake.scenarios import resolve_scenario
 
 DOCUMENTED = {
@@ -155,3 +159,62 @@ def test_com_scale_is_chosen_from_the_drift():
     assert _length_unit(4e-6) == (1e-6, "µm")
     assert _length_unit(5e-3) == (1e-3, "mm")
     assert _length_unit(0.0) == (1e-3, "mm")
+
+
+def test_attitude_error_comparison_draws_both_runs_per_angle(short_run):
+    """Two runs' attitude errors (angle - command, wrapped, mrad) on one plot:
+    per angle, this run's curve and the other's, each with its own data."""
+    config = resolve_scenario("test3")
+    config.scenario.duration = 6.0
+    other = run_scenario(config)
+    figure = attitude_error_comparison(short_run.log, "test6", other.log, "test3")
+    axes = figure.get_axes()
+    assert len(axes) == 3
+    for index, ax in enumerate(axes):
+        lines = ax.get_lines()
+        assert [line.get_label() for line in lines] == ["test6", "test3"]
+        for line, log in zip(lines, (short_run.log, other.log), strict=True):
+            error = log["attitude_angles"][:, index] - log["attitude_command"][:, index]
+            np.testing.assert_array_equal(line.get_xdata(), log["time"])
+            np.testing.assert_allclose(line.get_ydata(), 1e3 * error, rtol=0, atol=1e-12)
+        assert lines[0].get_linestyle() != lines[1].get_linestyle()
+    # test6's arm disturbs the attitude; test3 only holds it.
+    disturbed, held = (np.abs(line.get_ydata()).max() for line in axes[0].get_lines())
+    assert disturbed > 100 * held
+
+
+def test_attitude_error_wraps_at_pi():
+    time = np.array([0.0, 1.0])
+    log = {
+        "time": time,
+        "attitude_angles": np.array([[3.1, 0.0, -3.1], [0.0, 0.0, 0.0]]),
+        "attitude_command": np.array([[-3.1, 0.0, 3.1], [0.0, 0.0, 0.0]]),
+    }
+    figure = attitude_error_comparison(log, "a", log, "b")
+    roll, _, yaw = (ax.get_lines()[0].get_ydata() for ax in figure.get_axes())
+    np.testing.assert_allclose(
+        [roll[0], yaw[0]], [1e3 * (6.2 - 2 * np.pi), 1e3 * (2 * np.pi - 6.2)]
+    )
+
+
+def test_a_run_compared_with_another_writes_the_comparison_figure(short_run, tmp_path):
+    config = resolve_scenario("test6")
+    config.scenario.duration = 4.0
+    config.scenario.compare_with = "test3"
+    result = run_scenario(config)
+    files = write_run_files(result, tmp_path, replay=False)
+    path = files["attitude_error_comparison"]
+    assert path == tmp_path / COMPARISON_FILE
+    _assert_readable_picture(path, min_coloured=0.002)
+    assert f"({COMPARISON_FILE})" in files["protocol"].read_text()
+    # A run that names none writes none.
+    assert COMPARISON_FILE not in {
+        p.name for p in write_run_files(short_run, tmp_path / "plain", replay=False).values()
+    }
+
+
+def test_a_bad_comparison_is_refused_before_the_run():
+    config = resolve_scenario("test6")
+    config.scenario.compare_with = "simulation9"
+    with pytest.raises(ConfigError, match="scenario.compare_with: unknown scenario 'simulation9'"):
+        run_scenario(config)
