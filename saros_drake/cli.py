@@ -409,7 +409,13 @@ def main(argv: list[str] | None = None) -> int:
         from saros_drake.hil.epos_mock import main as mock_main
 
         return mock_main(argv[1:])
-    args = parser.parse_args(argv)
+    args, unknown = parser.parse_known_args(argv)
+    if unknown:  # said by the command's name, as its own errors are
+        parser.exit(
+            EXIT_BAD_INPUT,
+            f"saros {args.command}: error: unrecognized arguments: {' '.join(unknown)} "
+            f"(see saros {args.command} --help)\n",
+        )
     return args.handler(args)
 
 

@@ -66,14 +66,6 @@ class HilLink:
                 key = load_key(hil.key_file)
             except ValueError as error:
                 raise ConfigError(f"{names['key_file']}: {error}") from None
-        try:
-            check_route(interface, epos)
-        except OSError as error:
-            raise ConfigError(
-                f"{names['epos_address']} = {hil.epos_address!r} cannot be reached from "
-                f"{names['interface']} = {hil.interface!r} ({error.strerror or error}); "
-                "name the interface of the facility's network"
-            ) from None
 
         def bind(name: str, address) -> socket.socket:
             try:
@@ -85,6 +77,15 @@ class HilLink:
                 ) from None
 
         send_socket = bind("interface", (interface, 0))
+        try:
+            check_route(interface, epos)
+        except OSError as error:
+            send_socket.close()
+            raise ConfigError(
+                f"{names['epos_address']} = {hil.epos_address!r} cannot be reached from "
+                f"{names['interface']} = {hil.interface!r} ({error.strerror or error}); "
+                "name the interface of the facility's network"
+            ) from None
         try:
             receive_socket = bind("listen_address", listen) if listen else send_socket
         except ConfigError:

@@ -13,7 +13,6 @@ import signal
 import socket
 import struct
 import subprocess
-import sys
 import threading
 import time
 import zlib
@@ -702,78 +701,7 @@ def test_sigterm_stops_cleanly(saros, tmp_path):
 
 
 # --------------------------------------------------------------------------
-# Bad arguments: exit code 2, one line naming the option
-
-
-@pytest.fixture
-def bad_script(tmp_path):
-    path = tmp_path / "script.csv"
-    path.write_text("time,x,y,z\n0,1,0,1\n0,2,0,1\n")  # time not increasing
-    return path
-
-
-BAD_ARGUMENTS = [
-    (["--rate", "0"], "--rate"),
-    (["--rate", "fast"], "--rate"),
-    (["--rate", "1e6"], "--rate"),
-    (["--listen", "nohostport"], "--listen"),
-    (["--listen", "127.0.0.1:70000"], "--listen"),
-    (["--reply", "127.0.0.1:0"], "--reply"),
-    (["--reply", "127.0.0.1:x"], "--reply"),
-    (["--target", "1,2"], "--target"),
-    (["--target", "1,2,nan"], "--target"),
-    (["--target", "1,2,3", "--target-script", "s.csv"], "--target-script"),
-    (["--target-script", "does-not-exist.csv"], "--target-script"),
-    (["--target-script", "BAD"], "--target-script"),
-    (["--max-speed", "-1"], "--max-speed"),
-    (["--max-acceleration", "nan"], "--max-acceleration"),
-    (["--max-angular-speed", "0"], "--max-angular-speed"),
-    (["--latency", "-0.1"], "--latency"),
-    (["--duration", "0"], "--duration"),
-    (["--drop", "0"], "--drop"),
-    (["--duplicate", "x"], "--duplicate"),
-    (["--reorder", "1.5"], "--reorder"),
-    (["--corrupt", "-2"], "--corrupt"),
-    (["--delay", "3"], "--delay"),
-    (["--delay", "3:-1"], "--delay"),
-    (["--delay", "0:0.1"], "--delay"),
-    (["--silent-after", "-1"], "--silent-after"),
-    (["--silent-for", "1"], "--silent-for"),
-    (["--silent-after", "1", "--silent-for", "0"], "--silent-for"),
-    (["--log", "no-such-dir/log.csv"], "--log"),
-    (["--rate"], "--rate"),
-    (["--bogus"], "--bogus"),
-]
-
-
-@pytest.mark.parametrize(
-    ("argv", "option"), BAD_ARGUMENTS, ids=[" ".join(a) for a, _ in BAD_ARGUMENTS]
-)
-def test_bad_arguments_exit_2_naming_the_option(
-    argv, option, capsys, tmp_path, bad_script, monkeypatch
-):
-    monkeypatch.chdir(tmp_path)
-    argv = [str(bad_script) if a == "BAD" else a for a in argv]
-    code = main(["--listen", f"{LOCALHOST}:0", "--duration", "0.01", *argv])
-    out, err = capsys.readouterr()
-    assert code == 2
-    assert out == ""
-    assert err.count("\n") == 1 and err.endswith("\n"), err
-    assert err.startswith("saros epos-mock: error: ") and option in err, err
-
-
-def test_bad_argument_in_a_subprocess(tmp_path):
-    run = subprocess.run(
-        [sys.executable, "-m", "saros_drake.hil.epos_mock", "--max-speed", "fast"],
-        cwd=tmp_path,
-        capture_output=True,
-        text=True,
-        timeout=EXIT_TIMEOUT,
-    )
-    assert run.returncode == 2
-    assert run.stdout == ""
-    assert run.stderr.strip().count("\n") == 0 and "--max-speed" in run.stderr
-    assert not (tmp_path / "epos_mock_log.csv").exists()
+# Bad arguments: tests/hil/test_bad_input.py (through the saros command)
 
 
 def test_help_exits_0(capsys):
