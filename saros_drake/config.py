@@ -282,8 +282,8 @@ class HilConfig:
     #: carries an HMAC-SHA256 over its bytes and a signing timestamp
     #: (saros_drake.hil.auth); empty = no authentication.
     key_file: str = ""
-    #: No valid target state this long (s) after the start is reported at
-    #: once: the loop is open.
+    #: No valid target state for this long (s), since the start or since
+    #: the last one, is reported at once: the loop is open.
     first_target_timeout: float = 1.0
     #: Facility frame pose: position of W's origin in F (m) ...
     p_FW: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])

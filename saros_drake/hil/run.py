@@ -138,8 +138,8 @@ def run_hil(
             return f"aborted: {summary.abort_reason}"
         if receiver.accepted == 0:
             return (
-                f"no target state from the facility ({peer_text(link.peer)}) was accepted: "
-                "the loop never closed"
+                f"it ran open loop: no target state from the facility ({peer_text(link.peer)}) "
+                "was ever accepted"
             )
         return ""
 

@@ -157,7 +157,9 @@ def test_emulator_faults_are_counted_exactly(epos_mock, fault, counter):
     mock = epos_mock(fault, "7", "--rate", "100", "--duration", "2.5")
     hil = run_hil(_reach_config(3.5), epos=mock.epos)
     stats = mock.stop(interrupt=False)
-    injected = int(stats[f"faults_{fault[2:]}"]) - int(stats["held_at_stop"])
+    # faults_* counts what went on the wire (a state still held back at the
+    # stop is in held_at_stop, not in faults_reorder).
+    injected = int(stats[f"faults_{fault[2:]}"])
     if counter == "lost":
         # A drop is seen as a gap only when a later state arrives.
         newest = hil.receiver.newest
@@ -258,7 +260,7 @@ def test_saros_hil_without_a_facility_says_so_and_exits_1(tmp_path, saros):
     assert "Traceback" not in run.stderr
     (alert,) = run.stderr.splitlines()
     assert alert.startswith("saros hil: t = 1.0") and "OPEN LOOP" in alert, alert
-    assert "FATAL" in run.stdout and "the loop never closed" in run.stdout
+    assert "FATAL" in run.stdout and "ran open loop" in run.stdout
     protocol = (out / "protocol.md").read_text()
     assert "OPEN LOOP" in protocol and "[x] Fail" in protocol
 
