@@ -312,9 +312,11 @@ class HilConfig:
     #: A cycle later than this (s) counts as a deadline miss.
     lateness_limit: float = 0.004
     #: What a run of misses does: "warn", or "abort" after
-    #: ``abort_after_misses`` consecutive misses (like KUKA RSI).
+    #: ``abort_after_misses`` consecutive misses: 100 (0.4 s at 250 Hz), as
+    #: KUKA RSI allows by default; 25 aborted Test 6 on a shared machine at
+    #: its first stall of 0.12 s.
     miss_policy: str = "abort"
-    abort_after_misses: int = 25
+    abort_after_misses: int = 100
 
 
 @dataclass
