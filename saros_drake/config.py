@@ -148,10 +148,11 @@ class PlantConfig:
     integration_scheme: str = "runge_kutta3"
     #: Largest integrator step (s); the controllers' periods bound it anyway.
     max_step_size: float = 1.0 / 8.0
-    #: Integrator accuracy (relative) for error-controlled schemes. 1e-5
-    #: keeps the ensemble CoM fixed to 1e-7 m over Simulation 5 (1e-6: 2e-8
-    #: m, for 1.5 times the steps).
-    accuracy: float = 1e-5
+    #: Integrator accuracy (relative) for error-controlled schemes. 3e-6
+    #: keeps every shipped run's momentum balance within 3e-7 of its
+    #: momentum and the CoM within 3e-7 m (1e-5: 8.6e-7 and 8.2e-7 m, for
+    #: 0.93 times the time; 1e-6: 1e-7, 1.2 times the time).
+    accuracy: float = 3e-6
 
 
 @dataclass

@@ -209,6 +209,8 @@ def add_saros(
     )
     monitor = builder.AddNamedSystem("monitor", ChaserMonitor(plant, chaser))
     target_fanout = builder.AddNamedSystem("target_position_W", PassThrough(3))
+    control_fanout = builder.AddNamedSystem("satellite_control_enable", PassThrough(1))
+    builder.Connect(control_fanout.get_output_port(), attitude_pid.GetInputPort("enable"))
 
     # Plant outputs the monitor derives its signals from (all C++).
     builder.Connect(plant.get_body_poses_output_port(), monitor.GetInputPort("body_poses"))
@@ -258,6 +260,10 @@ def add_saros(
         target_fanout.get_output_port(), joint_trajectory.GetInputPort("target_position_W")
     )
     if attitude.cooperative:
+        builder.Connect(
+            control_fanout.get_output_port(),
+            joint_trajectory.GetInputPort("attitude_control_enable"),
+        )
         builder.Connect(
             joint_trajectory.GetOutputPort("compensation_torque_S"),
             attitude_pid.GetInputPort("compensation_torque_S"),
@@ -337,7 +343,7 @@ def add_saros(
         "attitude_command": attitude_pid.GetInputPort("attitude_command"),
         "attitude_feedforward_torque": attitude_pid.GetInputPort("feedforward_torque_S"),
         "target_position_W": target_fanout.get_input_port(),
-        "satellite_control_enable": attitude_pid.GetInputPort("enable"),
+        "satellite_control_enable": control_fanout.get_input_port(),
         "robot_enable": joint_trajectory.GetInputPort("enable"),
     }
     outputs = {

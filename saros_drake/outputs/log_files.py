@@ -23,6 +23,9 @@ desired_joint_positions           joint{1,2,3}_desired_position_rad             
 desired_joint_velocities          joint{1,2,3}_desired_velocity_rad_per_s             rad/s
 desired_joint_accelerations       joint{1,2,3}_desired_acceleration_rad_per_s2        rad/s²
 joint_torques                     joint{1,2,3}_torque_Nm                              N·m
+joint_feedforward_torques         joint{1,2,3}_feedforward_torque_Nm (model's part)   N·m
+compensation_torque_W             compensation_torque_W_{x,y,z}_Nm (cooperative, W)   N·m
+trajectory_time_scale             trajectory_time_scale (ruckig limits' retiming s)   -
 end_effector_position_W           end_effector_{x,y,z}_m (in W)                       m
 target_position_W                 target_{x,y,z}_m (in W)                             m
 distance_error                    distance_error_m                                    m
@@ -100,6 +103,9 @@ LOG_COLUMNS: dict[str, list[str]] = {
     "desired_joint_velocities": _joint("desired_velocity", "rad_per_s"),
     "desired_joint_accelerations": _joint("desired_acceleration", "rad_per_s2"),
     "joint_torques": _joint("torque", "Nm"),
+    "joint_feedforward_torques": _joint("feedforward_torque", "Nm"),
+    "compensation_torque_W": _xyz("compensation_torque_W", "Nm"),
+    "trajectory_time_scale": ["trajectory_time_scale"],
     "end_effector_position_W": _xyz("end_effector", "m"),
     "target_position_W": _xyz("target", "m"),
     "distance_error": ["distance_error_m"],

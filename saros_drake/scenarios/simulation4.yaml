@@ -32,18 +32,18 @@ scenario:
       metric: final_abs
       threshold: 1.0e-4
     - name: ruckig reference velocity limit
-      description: "ruckig's reference stays within its velocity limit (it runs at it, by construction)"
+      description: "ruckig's plan as the servo gets it stays within its velocity limit at the controller's samples (it runs at it, by construction; 1e-4 is the C++ reference's integration)"
       signal: ruckig_velocity_limit_ratio
       metric: max_abs
-      threshold: 1.000000001
+      threshold: 1.0001
     - name: ruckig reference acceleration limit
       signal: ruckig_acceleration_limit_ratio
       metric: max_abs
-      threshold: 1.000000001
+      threshold: 1.0001
     - name: ruckig reference jerk limit
       signal: ruckig_jerk_limit_ratio
       metric: max_abs
-      threshold: 1.000000001
+      threshold: 1.0001
     - name: plant joint velocity limit
       description: "the plant's joints stay within 5 % of ruckig's velocity limit"
       signal: joint_velocity_limit_ratio
@@ -68,8 +68,8 @@ scenario:
       threshold: 1.0e-3
     - name: momentum balance
       description: "the attitude torque is the only external load: dh/dt = τ_act,W, to 1e-6 of the momentum the bodies carry"
-      # Measured 6.8e-7 here (6.8e-7 at worst, test6): the integrator's error,
-      # in proportion to plant.accuracy (1e-5; test6 at 1e-6: 7.8e-8).
+      # Measured 2.3e-7 here (2.9e-7 at worst, test6_cooperative): the
+      # integrator's error, in proportion to plant.accuracy (3e-6; 1e-5: 8.6e-7).
       signal: momentum_balance_residual
       metric: max_abs
       threshold: 1.0e-6

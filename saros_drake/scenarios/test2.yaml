@@ -42,8 +42,8 @@ scenario:
       threshold: 5.0e-3
     - name: momentum balance
       description: "the attitude torque is the only external load: dh/dt = τ_act,W, to 1e-6 of the momentum the bodies carry"
-      # Measured 9.7e-9 here (6.8e-7 at worst, test6): the integrator's error,
-      # in proportion to plant.accuracy (1e-5; test6 at 1e-6: 7.8e-8).
+      # Measured 5.2e-9 here (2.9e-7 at worst, test6_cooperative): the
+      # integrator's error, in proportion to plant.accuracy (3e-6; 1e-5: 8.6e-7).
       signal: momentum_balance_residual
       metric: max_abs
       threshold: 1.0e-6

@@ -182,6 +182,9 @@ class JointTrajectoryGenerator(LeafSystem):
       the same sample (optional: zero when unconnected). With cooperative
       control the compensation is added to it.
     * ``enable`` (1): > 0.5 switches the robot on.
+    * ``attitude_control_enable`` (1): > 0.5 while the attitude controller
+      runs, so that a compensation is applied (optional: on when
+      unconnected); with it off there is nothing to cooperate with.
     * ``reference_state`` (the reference's state size): the C++ reference's
       state z, read at the samples (optional: zero when unconnected, so that
       ``reference_input`` is then the polynomials' Taylor rows themselves).
@@ -319,6 +322,7 @@ class JointTrajectoryGenerator(LeafSystem):
         self._rate_port = self.DeclareVectorInputPort("w_WS_S", 3)
         self._torque_port = self.DeclareVectorInputPort("feedback_torque_W", 3)
         self._enable_port = self.DeclareVectorInputPort("enable", 1)
+        self._control_port = self.DeclareVectorInputPort("attitude_control_enable", 1)
         self._reference_port = self.DeclareVectorInputPort(
             "reference_state", joint_reference.state_size(NUM_JOINTS)
         )
@@ -488,7 +492,7 @@ class JointTrajectoryGenerator(LeafSystem):
         )
         if moving:
             maps = self._mid_period_maps(context, position)
-            if self._cooperative:
+            if self._cooperative and self._attitude_control_on(context):
                 if self._impulse:
                     # The mean acceleration of the period: its velocity change.
                     theta_ddot = (end[1] - start[1]) / self._period
@@ -507,6 +511,10 @@ class JointTrajectoryGenerator(LeafSystem):
         groups[self._input_index] = joint_reference.reference_inputs(position, torque, z)
         return compensation_W
 
+    def _attitude_control_on(self, context) -> bool:
+        port = self._control_port
+        return not port.HasValue(context) or port.Eval(context)[0] > 0.5
+
     def _mid_period_maps(self, context, position_taylor):
         X_WS = self._pose_port.Eval(context)
         w_WS_W = X_WS.rotation().matrix() @ _optional(self._rate_port, context)
@@ -519,7 +527,11 @@ class JointTrajectoryGenerator(LeafSystem):
         ``goal``: 1 when its predicted reaction torque stays within the
         budget, else the s that brings its peak down to the budget (the
         loads of a time-scaled rest-to-rest motion scale with s²)."""
-        if not self._cooperative or self._torque_budget is None:
+        if (
+            not self._cooperative
+            or self._torque_budget is None
+            or not self._attitude_control_on(context)
+        ):
             return 1.0
         zeros = np.zeros(NUM_JOINTS)
         move = self._trajectory(ControlInterface.Position, self._limits, q, zeros, zeros, goal)

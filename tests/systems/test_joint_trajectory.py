@@ -162,6 +162,7 @@ def test_ports_and_initial_state():
         "w_WS_S",
         "feedback_torque_W",
         "enable",
+        "attitude_control_enable",
         "reference_state",
     ]
     sizes = {
