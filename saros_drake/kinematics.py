@@ -15,6 +15,8 @@ of link1; positive θ2 and θ3 lift the links from +x towards +z.
 from __future__ import annotations
 
 import math
+import numbers
+import reprlib
 from dataclasses import dataclass
 
 import numpy as np
@@ -34,6 +36,80 @@ _REACH_TOLERANCE = 1e-9
 _GIMBAL_TOLERANCE = 1e-12
 #: Largest |RᵀR - I| entry accepted as a rotation matrix.
 ORTHONORMAL_TOLERANCE = 1e-6
+#: Link lengths (m) ArmGeometry accepts. Far outside any arm, the bounds keep
+#: the inverse kinematics' products of two lengths (and of a length and a
+#: target coordinate, see _FAR_TARGET) normal floats.
+LENGTH_RANGE = (1e-100, 1e100)
+# A target farther than this (m, along any axis from the shoulder) is first
+# moved along its ray from the shoulder to this distance: its squared
+# distance would overflow, and the closest reachable point is the same.
+_FAR_TARGET = 1e150
+
+# How values appear in messages: enough to recognise them, never a screenful
+# (a value may be a megabyte string or a list nested thousands deep, which
+# reprlib also never recurses into).
+_REPR = reprlib.Repr()
+_REPR.maxlevel = 3
+_REPR.maxlist = _REPR.maxtuple = _REPR.maxdict = _REPR.maxset = 6
+_REPR.maxstring = _REPR.maxother = _REPR.maxlong = 60
+#: Longest message of the validation layer (characters).
+MESSAGE_LIMIT = 300
+
+
+class ArgumentTypeError(TypeError, ValueError):
+    """An argument of the wrong type: a string, a bool, None or an object
+    where numbers are expected. It is a ValueError too because that is what
+    these functions raised for it before (as numpy's AxisError is both a
+    ValueError and an IndexError), so callers that catch it keep working."""
+
+
+def one_line(text: str, limit: int = MESSAGE_LIMIT) -> str:
+    """``text`` with every run of whitespace (newlines too) made one space,
+    and cut to ``limit`` characters: a message stays one short line whatever
+    the input it quotes."""
+    text = " ".join(text.split())
+    return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
+def short_repr(value) -> str:
+    """The repr of ``value`` for a message: one line, at most 80 characters."""
+    return one_line(_REPR.repr(value), 80)
+
+
+def finite_number(value, name: str) -> float:
+    """``value`` (a Python or numpy real number) as a float, or raises.
+
+    Raises:
+        ArgumentTypeError: naming ``name`` unless a real number; a bool is
+            not one (True is no length), nor is a string of digits.
+        ValueError: naming ``name`` unless finite.
+    """
+    if isinstance(value, bool | np.bool_) or not isinstance(value, numbers.Real):
+        raise ArgumentTypeError(f"{name} must be a number, got {short_repr(value)}")
+    try:
+        number = float(value)
+    except OverflowError:  # an int beyond the float range
+        number = math.inf
+    if not math.isfinite(number):
+        raise ValueError(f"{name} must be finite, got {short_repr(value)}")
+    return number
+
+
+def positive_number(value, name: str) -> float:
+    """``value`` as a float, or raises as :func:`finite_number` does, or
+    ValueError naming ``name`` unless > 0."""
+    number = finite_number(value, name)
+    if number <= 0.0:
+        raise ValueError(f"{name} must be positive, got {short_repr(value)}")
+    return number
+
+
+def instance_of(value, cls: type, name: str):
+    """``value``, or ArgumentTypeError naming ``name`` unless it is a ``cls``."""
+    if not isinstance(value, cls):
+        article = "an" if cls.__name__[0] in "AEIOU" else "a"
+        raise ArgumentTypeError(f"{name} must be {article} {cls.__name__}, got {short_repr(value)}")
+    return value
 
 
 @dataclass(frozen=True)
@@ -51,12 +127,16 @@ class ArmGeometry:
     a3: float = 1.0
 
     def __post_init__(self):
+        # Normalised to float here, at the boundary (numpy scalars welcome).
+        low, high = LENGTH_RANGE
         for name in ("a1", "a2", "a3"):
-            value = getattr(self, name)
-            if not (isinstance(value, int | float) and math.isfinite(value)):
-                raise ValueError(f"ArmGeometry.{name} must be a finite number, got {value!r}")
-            if value <= 0.0:
-                raise ValueError(f"ArmGeometry.{name} must be positive, got {value!r}")
+            value = positive_number(getattr(self, name), f"ArmGeometry.{name}")
+            if not low <= value <= high:
+                raise ValueError(
+                    f"ArmGeometry.{name} = {value!r} m is outside [{low:g}, {high:g}] m, "
+                    "where the arm's arithmetic stays finite"
+                )
+            object.__setattr__(self, name, value)
 
     @property
     def p_AShoulder(self) -> np.ndarray:
@@ -74,29 +154,54 @@ class ArmGeometry:
         return self.a2 + self.a3
 
 
-def as_finite_vector(value, name: str, size: int = 3) -> np.ndarray:
-    """Returns ``value`` as a float ndarray of shape (size,), or raises.
+def as_finite_array(value, name: str, shape: tuple[int, ...], what: str) -> np.ndarray:
+    """Returns ``value`` as a float ndarray of ``shape``, or raises.
+
+    Integer and float32 entries are converted; ``what`` says what is
+    expected ("3 numbers", "a 3×3 matrix") in the messages.
 
     Raises:
+        ArgumentTypeError: naming ``name`` when an entry is not a real
+            number: strings (even of digits), bools, None, complex numbers,
+            other objects.
         ValueError: naming ``name`` when the shape is wrong or an entry is
             NaN or infinite.
     """
+    try:
+        array = np.asarray(value)
+    except ValueError:  # a ragged nesting of lists
+        raise ValueError(f"{name} must be {what}, got {short_repr(value)}") from None
+    # numpy turns [0.0, True, 0.0] into floats: the bools are looked for in
+    # the lists themselves.
+    if array.dtype.kind not in "iuf" or (
+        isinstance(value, list | tuple)
+        and any(isinstance(item, bool | np.bool_) for item in np.asarray(value, dtype=object).flat)
+    ):
+        raise ArgumentTypeError(f"{name} must be {what}, got {short_repr(value)}")
+    if array.shape != shape:
+        raise ValueError(f"{name} must be {what}, got shape {array.shape}: {short_repr(value)}")
+    array = array.astype(float)
+    if not np.all(np.isfinite(array)):
+        raise ValueError(f"{name} must be finite, got {short_repr(array.tolist())}")
+    return array
+
+
+def as_finite_vector(value, name: str, size: int = 3) -> np.ndarray:
+    """Returns ``value`` as a float ndarray of shape (size,), or raises as
+    :func:`as_finite_array` does."""
     if (
         type(value) is np.ndarray
         and value.shape == (size,)
         and value.dtype == np.float64
+        and type(size) is int
         and math.isfinite(value.sum())
     ):
         return value  # the common case, checked cheaply
-    try:
-        array = np.asarray(value, dtype=float)
-    except (TypeError, ValueError) as error:
-        raise ValueError(f"{name} must be {size} numbers, got {value!r}") from error
-    if array.shape != (size,):
-        raise ValueError(f"{name} must have shape ({size},), got shape {array.shape}: {value!r}")
-    if not np.all(np.isfinite(array)):
-        raise ValueError(f"{name} must be finite, got {array.tolist()}")
-    return array
+    if isinstance(size, bool) or not isinstance(size, numbers.Integral):
+        raise ArgumentTypeError(f"size must be a whole number, got {short_repr(size)}")
+    if size < 1:
+        raise ValueError(f"size must be at least 1, got {size!r}")
+    return as_finite_array(value, name, (int(size),), f"{size} numbers")
 
 
 def as_rotation_matrix(R, name: str = "R") -> np.ndarray:
@@ -108,19 +213,12 @@ def as_rotation_matrix(R, name: str = "R") -> np.ndarray:
     """
     if hasattr(R, "matrix"):
         R = R.matrix()
-    try:
-        matrix = np.asarray(R, dtype=float)
-    except (TypeError, ValueError) as error:
-        raise ValueError(f"{name} must be a 3×3 rotation matrix, got {R!r}") from error
-    if matrix.shape != (3, 3):
-        raise ValueError(f"{name} must be a 3×3 rotation matrix, got shape {matrix.shape}")
-    if not np.all(np.isfinite(matrix)):
-        raise ValueError(f"{name} must be finite, got {matrix.tolist()}")
+    matrix = as_finite_array(R, name, (3, 3), "a 3×3 rotation matrix")
     error = np.max(np.abs(matrix.T @ matrix - np.eye(3)))
     if error > ORTHONORMAL_TOLERANCE or np.linalg.det(matrix) < 0.0:
         raise ValueError(
             f"{name} is not a proper rotation matrix (|RᵀR - I| = {error:.3g}, "
-            f"det = {np.linalg.det(matrix):.6g}): {matrix.tolist()}"
+            f"det = {np.linalg.det(matrix):.6g}): {short_repr(matrix.tolist())}"
         )
     return matrix
 
@@ -136,6 +234,7 @@ def forward_kinematics(theta, geometry: ArmGeometry = ArmGeometry()) -> np.ndarr
         p_AE, the end effector E measured from A's origin, expressed in A.
     """
     theta1, theta2, theta3 = as_finite_vector(theta, "theta")
+    geometry = instance_of(geometry, ArmGeometry, "geometry")
     a1, a2, a3 = geometry.a1, geometry.a2, geometry.a3
     reach = a2 * math.cos(theta2) + a3 * math.cos(theta2 + theta3)
     return np.array(
@@ -182,6 +281,19 @@ def _project_to_workspace(x: float, y: float, z: float, geometry: ArmGeometry):
     return (dx * scale, dy * scale, geometry.a1 + dz * scale), clamped, reachable
 
 
+def _checked_target(p_AT, geometry) -> tuple[float, float, float]:
+    """p_AT and the geometry checked; a target beyond _FAR_TARGET moved
+    along its ray from the shoulder to that distance."""
+    x, y, z = (float(c) for c in as_finite_vector(p_AT, "p_AT"))
+    geometry = instance_of(geometry, ArmGeometry, "geometry")
+    dz = z - geometry.a1
+    far = max(abs(x), abs(y), abs(dz))
+    if far <= _FAR_TARGET:
+        return x, y, z
+    scale = _FAR_TARGET / far
+    return x * scale, y * scale, geometry.a1 + dz * scale
+
+
 def closest_reachable_point(p_AT, geometry: ArmGeometry = ArmGeometry()) -> np.ndarray:
     """The point of the workspace shell closest to p_AT (m, in A).
 
@@ -191,7 +303,7 @@ def closest_reachable_point(p_AT, geometry: ArmGeometry = ArmGeometry()) -> np.n
     the shoulder with a non-zero inner radius has no unique closest point;
     the one along A's +x is returned.
     """
-    x, y, z = as_finite_vector(p_AT, "p_AT")
+    x, y, z = _checked_target(p_AT, geometry)
     return np.array(_project_to_workspace(x, y, z, geometry)[0])
 
 
@@ -245,13 +357,11 @@ def inverse_kinematics(
     Raises:
         ValueError: naming the argument when p_AT or theta1_on_axis is not
             finite or p_AT is not three numbers.
+        ArgumentTypeError: naming the argument when one is of the wrong type.
     """
-    x, y, z = as_finite_vector(p_AT, "p_AT")
-    if not math.isfinite(theta1_on_axis):
-        raise ValueError(f"theta1_on_axis must be finite, got {theta1_on_axis!r}")
-    angles, reachable = inverse_kinematics_unchecked(
-        float(x), float(y), float(z), geometry, float(theta1_on_axis)
-    )
+    x, y, z = _checked_target(p_AT, geometry)
+    theta1_on_axis = finite_number(theta1_on_axis, "theta1_on_axis")
+    angles, reachable = inverse_kinematics_unchecked(x, y, z, geometry, theta1_on_axis)
     theta = np.array(angles)
     return InverseKinematicsResult(
         theta=theta, reachable=bool(reachable), p_AE=forward_kinematics(theta, geometry)
@@ -328,15 +438,20 @@ def target_in_arm_frame(X_WS, p_WT) -> np.ndarray:
     """
     if hasattr(X_WS, "GetAsMatrix4"):
         X_WS = X_WS.GetAsMatrix4()
-    try:
-        X = np.asarray(X_WS, dtype=float)
-    except (TypeError, ValueError) as error:
-        raise ValueError(f"X_WS must be a 4×4 pose, got {X_WS!r}") from error
-    if X.shape != (4, 4):
-        raise ValueError(f"X_WS must be a 4×4 pose, got shape {X.shape}")
+    X = as_finite_array(X_WS, "X_WS", (4, 4), "a 4×4 pose")
+    if not np.array_equal(X[3], [0.0, 0.0, 0.0, 1.0]):
+        raise ValueError(f"X_WS's last row must be [0, 0, 0, 1], got {short_repr(X[3].tolist())}")
     R_WS = as_rotation_matrix(X[:3, :3], "X_WS rotation")
-    p_WS = as_finite_vector(X[:3, 3], "X_WS translation")
-    return target_in_arm_frame_unchecked(R_WS, p_WS, as_finite_vector(p_WT, "p_WT"))
+    p_WS = X[:3, 3]
+    p_WT = as_finite_vector(p_WT, "p_WT")
+    with np.errstate(over="ignore", invalid="ignore"):
+        p_AT = target_in_arm_frame_unchecked(R_WS, p_WS, p_WT)
+    if not np.all(np.isfinite(p_AT)):
+        raise ValueError(
+            f"p_WT - X_WS translation overflows: p_WT = {short_repr(p_WT.tolist())}, "
+            f"X_WS translation = {short_repr(p_WS.tolist())}"
+        )
+    return p_AT
 
 
 def target_in_arm_frame_unchecked(R_WS: np.ndarray, p_WS: np.ndarray, p_WT: np.ndarray):

@@ -35,8 +35,16 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from saros_drake.inertia import box_inertia, positive_number
-from saros_drake.kinematics import ArmGeometry, as_finite_vector, p_SA
+from saros_drake.inertia import as_inertia_matrix, box_inertia
+from saros_drake.kinematics import (
+    ArgumentTypeError,
+    ArmGeometry,
+    as_finite_vector,
+    instance_of,
+    p_SA,
+    positive_number,
+    short_repr,
+)
 
 # The joint axes u_i, each in its own child frame i (Craig's Ẑ_i): joint1
 # turns about A's z, joints 2 and 3 about −y so that positive angles lift the
@@ -77,28 +85,18 @@ def _default_inertias() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 
 def _three(value, name: str) -> tuple:
+    # A string is iterable but no three entries (it would give its letters).
+    if isinstance(value, str | bytes):
+        raise ArgumentTypeError(f"{name} must hold three entries, got {short_repr(value)}")
     try:
         items = tuple(value)
-    except TypeError as error:
-        raise ValueError(f"{name} must hold three entries, got {value!r}") from error
+    except TypeError:
+        raise ArgumentTypeError(
+            f"{name} must hold three entries, got {short_repr(value)}"
+        ) from None
     if len(items) != 3:
         raise ValueError(f"{name} must hold three entries, got {len(items)}")
     return items
-
-
-def _inertia_matrix(value, name: str) -> np.ndarray:
-    try:
-        matrix = np.array(value, dtype=float)
-    except (TypeError, ValueError) as error:
-        raise ValueError(f"{name} must be a 3×3 matrix, got {value!r}") from error
-    if matrix.shape != (3, 3) or not np.all(np.isfinite(matrix)):
-        raise ValueError(f"{name} must be a finite 3×3 matrix, got {value!r}")
-    # An asymmetric "inertia" is a typo, not a body; the tolerance only
-    # forgives rounding in numbers typed from a table.
-    scale = max(1.0, float(np.max(np.abs(matrix))))
-    if np.max(np.abs(matrix - matrix.T)) > 1e-12 * scale:
-        raise ValueError(f"{name} must be symmetric, got {matrix.tolist()}")
-    return matrix
 
 
 def _read_only(array: np.ndarray) -> np.ndarray:
@@ -125,7 +123,9 @@ class ArmInertia:
     Raises:
         ValueError: naming the entry (``ArmInertia.masses[1]``, ...) when a
             mass is not positive and finite, a CoM not three finite numbers
-            or an inertia not a finite symmetric 3×3 matrix.
+            or an inertia not a body's (see
+            :func:`saros_drake.inertia.as_inertia_matrix`).
+        ArgumentTypeError: naming the entry when it is not numbers.
     """
 
     masses: tuple[float, float, float] = field(default_factory=_default_masses)
@@ -145,7 +145,7 @@ class ArmInertia:
             for i, c in enumerate(_three(self.coms, "ArmInertia.coms"))
         )
         inertias = tuple(
-            _read_only(_inertia_matrix(inertia, f"ArmInertia.inertias[{i}]"))
+            _read_only(as_inertia_matrix(inertia, f"ArmInertia.inertias[{i}]"))
             for i, inertia in enumerate(_three(self.inertias, "ArmInertia.inertias"))
         )
         object.__setattr__(self, "masses", masses)
@@ -215,6 +215,9 @@ def _link_tables(theta: np.ndarray, geometry: ArmGeometry):
 _DEFAULT_GEOMETRY = ArmGeometry()
 
 
+# Overflow is found by the result check at the end, not reported by numpy
+# as a warning along the way.
+@np.errstate(over="ignore", invalid="ignore")
 def arm_inverse_dynamics(
     theta,
     theta_dot,
@@ -247,18 +250,23 @@ def arm_inverse_dynamics(
         a :class:`NewtonEulerResult`.
 
     Raises:
-        ValueError: naming the argument when one is not three finite numbers.
+        ValueError: naming the argument when one is not three finite numbers,
+            or the largest input when the loads overflow a float.
+        ArgumentTypeError: naming the argument when one is of the wrong type.
     """
     theta = as_finite_vector(theta, "theta")
-    theta_dot = as_finite_vector(theta_dot, "theta_dot")
-    theta_ddot = as_finite_vector(theta_ddot, "theta_ddot")
-    w = as_finite_vector(w_WS_S, "w_WS_S")
-    w_dot = as_finite_vector(alpha_WS_S, "alpha_WS_S")
-    v_dot = as_finite_vector(a_WSo_S, "a_WSo_S")
-    if not isinstance(geometry, ArmGeometry):
-        raise ValueError(f"geometry must be an ArmGeometry, got {geometry!r}")
-    if not isinstance(inertia, ArmInertia):
-        raise ValueError(f"inertia must be an ArmInertia, got {inertia!r}")
+    # The inputs the loads grow with, kept by name for the overflow check.
+    motion = {
+        "theta_dot": as_finite_vector(theta_dot, "theta_dot"),
+        "theta_ddot": as_finite_vector(theta_ddot, "theta_ddot"),
+        "w_WS_S": as_finite_vector(w_WS_S, "w_WS_S"),
+        "alpha_WS_S": as_finite_vector(alpha_WS_S, "alpha_WS_S"),
+        "a_WSo_S": as_finite_vector(a_WSo_S, "a_WSo_S"),
+    }
+    theta_dot, theta_ddot = motion["theta_dot"], motion["theta_ddot"]
+    w, w_dot, v_dot = motion["w_WS_S"], motion["alpha_WS_S"], motion["a_WSo_S"]
+    geometry = instance_of(geometry, ArmGeometry, "geometry")
+    inertia = instance_of(inertia, ArmInertia, "inertia")
 
     rotations, offsets = _link_tables(theta, geometry)
 
@@ -332,6 +340,21 @@ def arm_inverse_dynamics(
     torque_A_S = -(R_S1 @ n)
     # Shifting a force's moment from A to S's origin adds p_SA × force.
     torque_S = torque_A_S + np.cross(offsets[0], force_S)
+    if not all(np.all(np.isfinite(load)) for load in (tau, force_S, torque_A_S, torque_S)):
+        # θ enters only through sines and cosines; the culprit is the
+        # largest of what the loads are proportional to.
+        suspects = {
+            name: (np.max(np.abs(value)), f"{name} = {short_repr(value.tolist())}")
+            for name, value in motion.items()
+        }
+        length = max(geometry.a1, geometry.a2, geometry.a3)
+        suspects["geometry"] = (length, f"geometry (a link of {length:g} m)")
+        entry = max(*inertia.masses, *map(np.max, inertia.inertias))
+        suspects["inertia"] = (entry, f"inertia (a mass or moment of {entry:g})")
+        _, culprit = max(suspects.values(), key=lambda suspect: suspect[0])
+        raise ValueError(
+            f"arm_inverse_dynamics: the loads overflow a float; the largest input is {culprit}"
+        )
     return NewtonEulerResult(
         joint_torques=tau,
         force_on_satellite_S=force_S,
