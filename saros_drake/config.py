@@ -8,20 +8,40 @@ Periods are chosen exact in binary (1/8 s rather than 0.1 s) so that the
 event schedules of the controllers and the logger never drift apart.
 """
 
+import codecs
 import dataclasses
+import difflib
 import math
+import numbers
+import os
+import re
+import stat
 import types
 import typing
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
 import yaml
-from pydrake.common.yaml import yaml_load, yaml_load_typed
+from pydrake.common.yaml import yaml_load_typed
+from pydrake.systems.analysis import GetIntegrationSchemes
+
+from saros_drake.kinematics import (
+    ArgumentTypeError,
+    finite_number,
+    instance_of,
+    one_line,
+    short_repr,
+)
 
 
 class ConfigError(ValueError):
     """A scenario or config that cannot be run; the message names the source,
-    the field and the value."""
+    the field and the value, on one line of at most
+    ``saros_drake.kinematics.MESSAGE_LIMIT`` characters whatever it quotes."""
+
+    def __init__(self, message: str):
+        super().__init__(one_line(message))
 
 
 @dataclass
@@ -349,33 +369,246 @@ METRICS = (
 )
 
 
+#: Shortest period or step (s) a config may ask for: at most 1e5 steps per
+#: simulated second, so that no legal value makes a run that never ends.
+MIN_PERIOD = 1e-5
+#: Most rows a run's log may have: the log is kept in memory (some 150
+#: numbers a row, and the signals derived from them after the run).
+MAX_LOG_ROWS = 1_000_000
+#: Drake's integration schemes, the values of ``PlantConfig.integration_scheme``.
+INTEGRATION_SCHEMES = tuple(GetIntegrationSchemes())
+#: Largest scenario file (bytes); the shipped ones are below 10 KB.
+MAX_FILE_BYTES = 1024 * 1024
+#: Deepest nesting of a scenario file; the shipped ones nest 6 deep.
+MAX_NESTING = 32
+#: Most nodes of a scenario file's YAML, an alias counting as a copy of what
+#: it names: what the file stands for once expanded, not its bytes.
+MAX_NODES = 100_000
+
+
 def load_config(path: str | Path) -> SarosConfig:
     """Reads a scenario YAML file into a validated :class:`SarosConfig`.
 
+    The file is YAML 1.2 as far as numbers go (``1e3`` is a float), in
+    UTF-8, at most MAX_FILE_BYTES long, nested at most MAX_NESTING deep,
+    expanding to at most MAX_NODES nodes, without duplicate keys.
+
     Raises:
         ConfigError: naming the file, the field and the value, for a missing
-            file, bad YAML, an unknown key, a wrong type, a non-finite number
-            or an impossible limit.
+            file, one that is not UTF-8 or too large, bad YAML, a duplicate
+            or unknown key, a wrong type, a non-finite number or an
+            impossible limit.
+        ArgumentTypeError: when ``path`` is not a path.
     """
+    if not isinstance(path, str | os.PathLike):
+        raise ArgumentTypeError(f"path must be a str or a Path, got {short_repr(path)}")
     path = Path(path)
-    if not path.is_file():
-        raise ConfigError(f"{path}: no such scenario file")
-    try:
-        raw = yaml_load(filename=str(path))
-    except yaml.YAMLError as error:
-        message = " ".join(str(error).split())
-        raise ConfigError(f"{path}: not valid YAML: {message}") from None
+    # The file's name is at the end of its path: a long path keeps its tail.
+    source = str(path) if len(str(path)) <= 100 else "..." + str(path)[-97:]
+    raw = _parse_yaml(_read_scenario_text(path, source), source)
     if raw is None:
         raw = {}
-    _check_types(raw, SarosConfig, "", str(path))
+    if isinstance(raw, dict):
+        # Drake's loader drops the document's private keys (anchors and
+        # templates live there); so do we, before checking the rest.
+        raw = {key: value for key, value in raw.items() if not str(key).startswith("_")}
+    _check_types(raw, SarosConfig, "", source)
     try:
-        config = yaml_load_typed(filename=str(path), schema=SarosConfig, defaults=SarosConfig())
+        # The checked data, dumped: what yaml_load_typed reads is exactly
+        # what was checked (its own YAML 1.1 loader would read 1e3 as text).
+        config = yaml_load_typed(
+            data=yaml.safe_dump(raw), schema=SarosConfig, defaults=SarosConfig()
+        )
     except (RuntimeError, ValueError, TypeError, SystemExit) as error:
-        # yaml_load_typed names unknown keys; keep its message whole.
-        message = " ".join(str(error).split())
-        raise ConfigError(f"{path}: {message}") from None
-    validate_config(config, source=str(path))
+        raise ConfigError(f"{source}: {error}") from None
+    validate_config(config, source=source)
     return config
+
+
+def _read_scenario_text(path: Path, source: str) -> str:
+    """The text of the scenario file at ``path``, or ConfigError saying why
+    it cannot be one; its size is checked before anything is read."""
+    try:
+        status = path.stat()
+    except FileNotFoundError:
+        raise ConfigError(f"{source}: no such scenario file") from None
+    except OSError as error:
+        raise ConfigError(f"{source}: cannot read it ({error.strerror})") from None
+    if stat.S_ISDIR(status.st_mode):
+        raise ConfigError(f"{source}: is a directory, not a scenario file")
+    if not stat.S_ISREG(status.st_mode):
+        # A FIFO or a device would block or never end.
+        raise ConfigError(f"{source}: not a regular file (a scenario is a YAML file)")
+    too_large = f"larger than a scenario file may be ({MAX_FILE_BYTES // 2**20} MB)"
+    if status.st_size > MAX_FILE_BYTES:
+        raise ConfigError(f"{source}: {status.st_size / 2**20:.1f} MB, {too_large}")
+    try:
+        with open(path, "rb") as file:
+            data = file.read(MAX_FILE_BYTES + 1)  # it may have grown since
+    except OSError as error:
+        raise ConfigError(f"{source}: cannot read it ({error.strerror})") from None
+    if len(data) > MAX_FILE_BYTES:
+        raise ConfigError(f"{source}: {too_large}")
+    save_as = "save it as UTF-8"
+    if data.startswith((codecs.BOM_UTF16_LE, codecs.BOM_UTF16_BE)):
+        raise ConfigError(
+            f"{source}: not UTF-8 text but UTF-16 (it starts with a byte-order mark); {save_as}"
+        )
+    if b"\0" in data:
+        line = data.count(b"\n", 0, data.index(b"\0")) + 1
+        raise ConfigError(
+            f"{source}: not UTF-8 text: a NUL byte at line {line} (UTF-16 or binary?); {save_as}"
+        )
+    try:
+        return data.decode("utf-8-sig")
+    except UnicodeDecodeError as error:
+        line = data.count(b"\n", 0, error.start) + 1
+        raise ConfigError(
+            f"{source}: not UTF-8 text: byte 0x{data[error.start]:02x} at line {line} "
+            f"(Latin-1 or Windows-1252?); {save_as}"
+        ) from None
+
+
+class _Refused(yaml.YAMLError):
+    """What YAML allows but a scenario file may not do; the message says
+    what and where."""
+
+
+class _ScenarioLoader(yaml.SafeLoader):
+    """PyYAML's SafeLoader as scenario files need it: YAML 1.2 floats (the
+    resolver below), duplicate keys refused, nesting and alias expansion
+    bounded while composing, before recursion or expansion can grow."""
+
+    def __init__(self, text: str):
+        super().__init__(text)
+        self._depth = 0
+        # Nodes composed so far, an alias counting as a copy of what it
+        # names, and each composed node's own count so.
+        self._nodes = 0
+        self._sizes: dict[int, int] = {}
+
+    def compose_node(self, parent, index):
+        event = self.peek_event()
+        line = event.start_mark.line + 1
+        self._depth += 1
+        if self._depth > MAX_NESTING:
+            raise _Refused(f"nests deeper than {MAX_NESTING} levels at line {line}")
+        before = self._nodes
+        node = super().compose_node(parent, index)
+        self._depth -= 1
+        if isinstance(event, yaml.AliasEvent):
+            size = self._sizes.get(id(node))
+            if size is None:
+                raise _Refused(
+                    f"alias *{one_line(event.anchor, 40)} at line {line} is inside the "
+                    "node it names (a recursive alias)"
+                )
+            self._nodes += size
+        else:
+            self._nodes += 1
+            self._sizes[id(node)] = self._nodes - before
+        if self._nodes > MAX_NODES:
+            raise _Refused(
+                f"expands to more than {MAX_NODES} YAML nodes by line {line} (an alias "
+                "counts as a copy of what it names)"
+            )
+        return node
+
+    def compose_mapping_node(self, anchor):
+        node = super().compose_mapping_node(anchor)
+        # Checked on the keys as written, before merge keys (<<) bring in
+        # entries that the mapping's own may override.
+        first_marks = {}
+        for key, _ in node.value:
+            if not isinstance(key, yaml.ScalarNode) or key.tag == "tag:yaml.org,2002:merge":
+                continue
+            mark = key.start_mark
+            first = first_marks.setdefault((key.tag, key.value), mark)
+            if first is not mark:
+                # Columns too when both are on one line (a flow mapping).
+                if first.line == mark.line:
+                    at = f"line {mark.line + 1}, column {mark.column + 1}"
+                    before = f"column {first.column + 1}"
+                else:
+                    at, before = f"line {mark.line + 1}", f"line {first.line + 1}"
+                raise _Refused(f"duplicate key {short_repr(key.value)} at {at} (first at {before})")
+        return node
+
+
+# YAML 1.2's floats (1e3, 1.0e3, -.5) besides YAML 1.1's (1.0e+3, which
+# PyYAML alone knows): a user who types a number gets one.
+_FLOAT_TAG = "tag:yaml.org,2002:float"
+_ScenarioLoader.yaml_implicit_resolvers = {
+    first: [(tag, regexp) for tag, regexp in resolvers if tag != _FLOAT_TAG]
+    for first, resolvers in yaml.SafeLoader.yaml_implicit_resolvers.items()
+}
+_ScenarioLoader.add_implicit_resolver(
+    _FLOAT_TAG,
+    re.compile(
+        r"""^(?:[-+]?[0-9][0-9_]*\.[0-9_]*(?:[eE][-+]?[0-9]+)?
+        |[-+]?[0-9][0-9_]*[eE][-+]?[0-9]+
+        |[-+]?\.[0-9][0-9_]*(?:[eE][-+]?[0-9]+)?
+        |[-+]?[0-9][0-9_]*(?::[0-5]?[0-9])+\.[0-9_]*
+        |[-+]?\.(?:inf|Inf|INF)
+        |\.(?:nan|NaN|NAN))$""",
+        re.VERBOSE,
+    ),
+    list("-+0123456789."),
+)
+
+
+def _parse_yaml(text: str, source: str):
+    """The YAML data of a scenario file's text, or ConfigError naming the
+    problem and its line."""
+    loader = _ScenarioLoader(text)
+    try:
+        return loader.get_single_data()
+    except _Refused as error:
+        raise ConfigError(f"{source}: {error}") from None
+    except yaml.MarkedYAMLError as error:
+        # PyYAML's own message quotes the line and marks the column on the
+        # next: one line here, the place said in words.
+        problem = ", ".join(part for part in (error.context, error.problem) if part)
+        mark = error.problem_mark or error.context_mark
+        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
+        raise ConfigError(f"{source}: not valid YAML: {problem}{where}") from None
+    except yaml.YAMLError as error:
+        raise ConfigError(f"{source}: not valid YAML: {error}") from None
+    finally:
+        loader.dispose()
+
+
+def _check_leaf(value, schema, where: str, source: str):
+    """Raises ConfigError unless ``value`` is of the leaf type ``schema``,
+    by the same rules for YAML data and configs built in code: numpy
+    scalars are numbers, bools are not, numbers are finite."""
+    if schema is float:
+        try:
+            finite_number(value, f"{source}: {where}")
+        except ValueError as error:  # ArgumentTypeError is one too
+            raise ConfigError(str(error)) from None
+        return
+    if schema is int:
+        problem = "must be an integer"
+        wrong = isinstance(value, bool | np.bool_) or not isinstance(value, numbers.Integral)
+    elif schema is bool:
+        problem = "must be true or false"
+        wrong = not isinstance(value, bool | np.bool_)
+    elif schema is str:
+        problem = "must be a string"
+        wrong = not isinstance(value, str)
+    else:
+        return
+    if wrong:
+        raise ConfigError(f"{source}: {where} {problem}, got {short_repr(value)}")
+
+
+def _optional_inner(schema):
+    """``X`` for an annotation ``X | None``, else None."""
+    if typing.get_origin(schema) in (typing.Union, types.UnionType):
+        (inner,) = [argument for argument in typing.get_args(schema) if argument is not type(None)]
+        return inner
+    return None
 
 
 def _check_types(raw, schema, where: str, source: str):
@@ -386,60 +619,59 @@ def _check_types(raw, schema, where: str, source: str):
     label = where or "the document"
     if dataclasses.is_dataclass(schema):
         if not isinstance(raw, dict):
-            raise ConfigError(f"{source}: {label} must be a mapping, got {raw!r}")
+            raise ConfigError(f"{source}: {label} must be a mapping, got {short_repr(raw)}")
         hints = typing.get_type_hints(schema)
         for key, value in raw.items():
             if key not in hints:
-                known = ", ".join(hints)
+                close = difflib.get_close_matches(str(key), hints, n=1)
+                hint = f"did you mean {close[0]}?" if close else f"known keys: {', '.join(hints)}"
                 raise ConfigError(
-                    f"{source}: unknown key {f'{where}.' if where else ''}{key} "
-                    f"(known keys: {known})"
+                    f"{source}: unknown key {f'{where}.' if where else ''}"
+                    f"{one_line(str(key), 60)} "
+                    f"({hint})"
                 )
             _check_types(value, hints[key], f"{where}.{key}" if where else key, source)
         return
-    origin = typing.get_origin(schema)
-    arguments = typing.get_args(schema)
-    if origin in (typing.Union, types.UnionType):
-        if raw is None and type(None) in arguments:
-            return
-        (inner,) = [argument for argument in arguments if argument is not type(None)]
-        _check_types(raw, inner, where, source)
-    elif origin is list:
+    inner = _optional_inner(schema)
+    if inner is not None:
+        if raw is not None:
+            _check_types(raw, inner, where, source)
+    elif typing.get_origin(schema) is list:
         if not isinstance(raw, list):
-            raise ConfigError(f"{source}: {label} must be a list, got {raw!r}")
+            raise ConfigError(f"{source}: {label} must be a list, got {short_repr(raw)}")
         for index, item in enumerate(raw):
-            _check_types(item, arguments[0], f"{where}[{index}]", source)
-    elif schema is float:
-        if isinstance(raw, bool) or not isinstance(raw, int | float):
-            raise ConfigError(f"{source}: {label} must be a number, got {raw!r}")
-    elif schema is int:
-        if isinstance(raw, bool) or not isinstance(raw, int):
-            raise ConfigError(f"{source}: {label} must be an integer, got {raw!r}")
-    elif schema is bool:
-        if not isinstance(raw, bool):
-            raise ConfigError(f"{source}: {label} must be true or false, got {raw!r}")
-    elif schema is str:
-        if not isinstance(raw, str):
-            raise ConfigError(f"{source}: {label} must be a string, got {raw!r}")
-
-
-def _check_finite(value, where: str, source: str):
-    if isinstance(value, bool):
-        return
-    if isinstance(value, float | int) and not math.isfinite(value):
-        raise ConfigError(f"{source}: {where} must be finite, got {value!r}")
-
-
-def _walk(value, where: str, source: str):
-    """Checks every number of a config for finiteness."""
-    if dataclasses.is_dataclass(value):
-        for item in dataclasses.fields(value):
-            _walk(getattr(value, item.name), f"{where}.{item.name}" if where else item.name, source)
-    elif isinstance(value, list):
-        for index, item in enumerate(value):
-            _walk(item, f"{where}[{index}]", source)
+            _check_types(item, typing.get_args(schema)[0], f"{where}[{index}]", source)
     else:
-        _check_finite(value, where, source)
+        _check_leaf(raw, schema, label, source)
+
+
+def _walk(value, schema, where: str, source: str):
+    """Checks a config object against its declared types and every number
+    for finiteness: a config built in code gets the checks a file's YAML
+    gets from _check_types (a tuple or a 1-D array may stand for a list)."""
+    if dataclasses.is_dataclass(schema):
+        if not isinstance(value, schema):
+            raise ConfigError(
+                f"{source}: {where} must be a {schema.__name__}, got {short_repr(value)}"
+            )
+        hints = typing.get_type_hints(schema)
+        for item in dataclasses.fields(schema):
+            path = f"{where}.{item.name}" if where else item.name
+            _walk(getattr(value, item.name), hints[item.name], path, source)
+        return
+    inner = _optional_inner(schema)
+    if inner is not None:
+        if value is not None:
+            _walk(value, inner, where, source)
+    elif typing.get_origin(schema) is list:
+        if not (
+            isinstance(value, list | tuple) or (isinstance(value, np.ndarray) and value.ndim == 1)
+        ):
+            raise ConfigError(f"{source}: {where} must be a list, got {short_repr(value)}")
+        for index, item in enumerate(value):
+            _walk(item, typing.get_args(schema)[0], f"{where}[{index}]", source)
+    else:
+        _check_leaf(value, schema, where, source)
 
 
 def _sized(
@@ -452,7 +684,9 @@ def _sized(
     non_negative: bool = False,
 ):
     if len(values) != size:
-        raise ConfigError(f"{source}: {where} needs {size} values, got {len(values)}: {values}")
+        raise ConfigError(
+            f"{source}: {where} needs {size} values, got {len(values)}: {short_repr(values)}"
+        )
     for index, value in enumerate(values):
         if positive and value <= 0.0:
             raise ConfigError(f"{source}: {where}[{index}] must be > 0, got {value!r}")
@@ -470,28 +704,56 @@ def _below(lows, highs, where: str, low_name: str, high_name: str, source: str):
             )
 
 
+def _period(value: float, where: str, duration: float, source: str) -> None:
+    """A period or step (s) that keeps a run's step count finite: at least
+    MIN_PERIOD and no longer than the run."""
+    if not value > 0.0:
+        raise ConfigError(f"{source}: {where} must be > 0 s, got {value!r}")
+    if value < MIN_PERIOD:
+        raise ConfigError(
+            f"{source}: {where} = {value!r} s is below {MIN_PERIOD:g} s: a run may take at "
+            f"most {1.0 / MIN_PERIOD:.0f} steps per simulated second"
+        )
+    if value > duration:
+        raise ConfigError(
+            f"{source}: {where} = {value!r} s is longer than the run "
+            f"(scenario.duration = {duration!r} s)"
+        )
+
+
 def validate_config(config: SarosConfig, source: str = "config") -> SarosConfig:
     """Checks ``config`` for everything a run cannot survive; returns it.
 
     Raises:
         ConfigError: naming ``source``, the field and the value.
+        ArgumentTypeError: when ``config`` is not a SarosConfig or ``source``
+            not a string.
     """
-    _walk(config, "", source)
+    instance_of(config, SarosConfig, "config")
+    instance_of(source, str, "source")
+    _walk(config, SarosConfig, "", source)
+    scenario = config.scenario
+    # First: every period is judged against the run's length.
+    if scenario.duration <= 0.0:
+        raise ConfigError(f"{source}: scenario.duration must be > 0 s, got {scenario.duration!r}")
+    duration = scenario.duration
+
     plant = config.plant
     if plant.time_step < 0.0:
         raise ConfigError(f"{source}: plant.time_step must be >= 0 s, got {plant.time_step!r}")
-    if plant.max_step_size <= 0.0:
+    if plant.time_step > 0.0:
+        _period(plant.time_step, "plant.time_step", duration, source)
+    if plant.integration_scheme not in INTEGRATION_SCHEMES:
         raise ConfigError(
-            f"{source}: plant.max_step_size must be > 0 s, got {plant.max_step_size!r}"
+            f"{source}: plant.integration_scheme = {short_repr(plant.integration_scheme)} is "
+            f"not one of Drake's: {', '.join(INTEGRATION_SCHEMES)}"
         )
+    _period(plant.max_step_size, "plant.max_step_size", duration, source)
     if not 0.0 < plant.accuracy < 1.0:
         raise ConfigError(f"{source}: plant.accuracy must be in (0, 1), got {plant.accuracy!r}")
 
     attitude = config.attitude_control
-    if attitude.period <= 0.0:
-        raise ConfigError(
-            f"{source}: attitude_control.period must be > 0 s, got {attitude.period!r}"
-        )
+    _period(attitude.period, "attitude_control.period", duration, source)
     for name in ("kp", "ki", "kd"):
         _sized(getattr(attitude, name), 3, f"attitude_control.{name}", source, non_negative=True)
     _sized(attitude.torque_limit, 3, "attitude_control.torque_limit", source, positive=True)
@@ -500,7 +762,8 @@ def validate_config(config: SarosConfig, source: str = "config") -> SarosConfig:
     if attitude.feedforward_sampling not in FEEDFORWARD_SAMPLINGS:
         raise ConfigError(
             f"{source}: attitude_control.feedforward_sampling = "
-            f"{attitude.feedforward_sampling!r} is not one of {list(FEEDFORWARD_SAMPLINGS)}"
+            f"{short_repr(attitude.feedforward_sampling)} is not one of "
+            f"{list(FEEDFORWARD_SAMPLINGS)}"
         )
     if not 0.0 < attitude.feedforward_torque_budget <= 1.0:
         raise ConfigError(
@@ -514,10 +777,7 @@ def validate_config(config: SarosConfig, source: str = "config") -> SarosConfig:
         )
 
     trajectory = config.joint_trajectory
-    if trajectory.period <= 0.0:
-        raise ConfigError(
-            f"{source}: joint_trajectory.period must be > 0 s, got {trajectory.period!r}"
-        )
+    _period(trajectory.period, "joint_trajectory.period", duration, source)
     for name in ("max_velocity", "max_acceleration", "max_jerk"):
         _sized(getattr(trajectory, name), 3, f"joint_trajectory.{name}", source, positive=True)
     _sized(trajectory.min_position, 3, "joint_trajectory.min_position", source)
@@ -552,12 +812,13 @@ def validate_config(config: SarosConfig, source: str = "config") -> SarosConfig:
 
     _validate_hil(config.hil, source)
 
-    scenario = config.scenario
-    if scenario.duration <= 0.0:
-        raise ConfigError(f"{source}: scenario.duration must be > 0 s, got {scenario.duration!r}")
-    if scenario.log_period <= 0.0:
+    _period(scenario.log_period, "scenario.log_period", duration, source)
+    rows = duration / scenario.log_period
+    if rows > MAX_LOG_ROWS:
         raise ConfigError(
-            f"{source}: scenario.log_period must be > 0 s, got {scenario.log_period!r}"
+            f"{source}: scenario.log_period = {scenario.log_period!r} s over scenario.duration "
+            f"= {duration!r} s makes {rows:.3g} log rows, more than the {MAX_LOG_ROWS:g} a run "
+            "keeps in memory: raise the period or shorten the run"
         )
     previous = -math.inf
     for index, event in enumerate(scenario.events):
@@ -583,7 +844,8 @@ def validate_config(config: SarosConfig, source: str = "config") -> SarosConfig:
             raise ConfigError(f"{source}: {where}.name is empty")
         if criterion.metric not in METRICS:
             raise ConfigError(
-                f"{source}: {where}.metric = {criterion.metric!r} is not one of {list(METRICS)}"
+                f"{source}: {where}.metric = {short_repr(criterion.metric)} is not one of "
+                f"{list(METRICS)}"
             )
         if criterion.metric == "overshoot" and not criterion.reference:
             raise ConfigError(
@@ -592,8 +854,14 @@ def validate_config(config: SarosConfig, source: str = "config") -> SarosConfig:
             )
         if criterion.comparison not in ("<=", ">="):
             raise ConfigError(
-                f"{source}: {where}.comparison = {criterion.comparison!r} must be '<=' or '>='"
+                f"{source}: {where}.comparison = {short_repr(criterion.comparison)} must be "
+                "'<=' or '>='"
             )
+        for component, value in enumerate(criterion.components):
+            if value < 0:
+                raise ConfigError(
+                    f"{source}: {where}.components[{component}] = {value!r} must be >= 0"
+                )
         if not 0.0 <= criterion.start <= scenario.duration:
             raise ConfigError(
                 f"{source}: {where}.start = {criterion.start!r} is outside the run "
