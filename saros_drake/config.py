@@ -372,9 +372,10 @@ METRICS = (
 #: Shortest period or step (s) a config may ask for: at most 1e5 steps per
 #: simulated second, so that no legal value makes a run that never ends.
 MIN_PERIOD = 1e-5
-#: Most rows a run's log may have: the log is kept in memory (some 150
-#: numbers a row, and the signals derived from them after the run).
-MAX_LOG_ROWS = 1_000_000
+#: Most rows a run's log may have (8.7 h at the default 1/8 s): the log is
+#: kept in memory, 131 numbers a row (260 MB at this cap), and the signals
+#: derived from it after the run have as many rows.
+MAX_LOG_ROWS = 250_000
 #: Drake's integration schemes, the values of ``PlantConfig.integration_scheme``.
 INTEGRATION_SCHEMES = tuple(GetIntegrationSchemes())
 #: Largest scenario file (bytes); the shipped ones are below 10 KB.
