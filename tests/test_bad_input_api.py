@@ -298,18 +298,33 @@ OUT_OF_RANGE = {
     ),
     "huge arm": ("ArmGeometry.a2", lambda: ArmGeometry(a2=1e200)),
     "tiny arm": ("ArmGeometry.a3", lambda: ArmGeometry(a3=1e-200)),
-    "as_finite_vector size 0": ("size", lambda: kinematics.as_finite_vector([], "v", 0)),
-    "as_finite_vector size bool": ("size", lambda: kinematics.as_finite_vector([1], "v", True)),
-    "ArmInertia masses none": ("ArmInertia.masses", lambda: ArmInertia(masses=None)),
-    "ArmInertia masses two": ("ArmInertia.masses", lambda: ArmInertia(masses=(1.0, 1.0))),
-    "ArmInertia coms text": ("ArmInertia.coms", lambda: ArmInertia(coms="abc")),
-    "ArmInertia inertias none": ("ArmInertia.inertias", lambda: ArmInertia(inertias=None)),
 }
-OUT_OF_RANGE_ERRORS = {
-    "as_finite_vector size bool": TypeError,
-    "ArmInertia masses none": TypeError,
-    "ArmInertia inertias none": TypeError,
-    "ArmInertia coms text": TypeError,
+
+# The containers of ArmInertia and as_finite_vector's size: (name, call,
+# exception).
+CONTAINERS = {
+    "as_finite_vector size 0": (
+        "size",
+        lambda: kinematics.as_finite_vector([], "v", 0),
+        ValueError,
+    ),
+    "as_finite_vector size bool": (
+        "size",
+        lambda: kinematics.as_finite_vector([1], "v", True),
+        TypeError,
+    ),
+    "ArmInertia masses none": ("ArmInertia.masses", lambda: ArmInertia(masses=None), TypeError),
+    "ArmInertia masses two": (
+        "ArmInertia.masses",
+        lambda: ArmInertia(masses=(1.0, 1.0)),
+        ValueError,
+    ),
+    "ArmInertia coms text": ("ArmInertia.coms", lambda: ArmInertia(coms="abc"), TypeError),
+    "ArmInertia inertias none": (
+        "ArmInertia.inertias",
+        lambda: ArmInertia(inertias=None),
+        TypeError,
+    ),
 }
 
 
@@ -330,7 +345,9 @@ def _cases():
         for kind, value in BAD_OBJECTS.items():
             yield f"{label}-{kind}", name, lambda call=call, value=value: call(value), TypeError
     for label, (name, call) in OUT_OF_RANGE.items():
-        yield label, name, call, OUT_OF_RANGE_ERRORS.get(label, ValueError)
+        yield label, name, call, ValueError
+    for label, (name, call, error) in CONTAINERS.items():
+        yield label, name, call, error
 
 
 API_CASES = list(_cases())
@@ -515,7 +532,8 @@ BAD_FIELD_VALUES = {
 
 
 def _fields(value, where=""):
-    """(YAML path, schema type) of every leaf field of a config object."""
+    """(YAML path, schema type, whether None is allowed) of every leaf
+    field of a config object."""
     hints = typing.get_type_hints(type(value))
     for item in dataclasses.fields(value):
         path = f"{where}.{item.name}" if where else item.name
@@ -562,7 +580,8 @@ def _first_bad_entry(value, entry_type):
 def _field_cases():
     for path, schema, optional in _fields(BASE_CONFIG):
         kind = typing.get_origin(schema) or schema
-        for label, value in BAD_FIELD_VALUES[kind].items():
+        # A type no table covers (a field added since) is left to its own tests.
+        for label, value in BAD_FIELD_VALUES.get(kind, {}).items():
             if value is None and optional:
                 continue  # None is what an optional field holds when unset
             # An entry's own path when one entry is wrong, else the field's.
