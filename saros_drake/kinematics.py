@@ -120,6 +120,10 @@ class ArmGeometry:
         a1: height of the shoulder (joint2) above the arm base A, along A's z.
         a2: length of link1, shoulder to elbow.
         a3: length of link2, elbow to end effector.
+
+    Raises:
+        ValueError, ArgumentTypeError: naming the length (``ArmGeometry.a2``)
+            unless it is a number within LENGTH_RANGE.
     """
 
     a1: float = 0.5
