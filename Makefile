@@ -16,7 +16,7 @@ endif
 VENV_PYTHON := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test lint notebook clean
+.PHONY: demo test test-fast chromium lint notebook clean
 
 $(VENV_PYTHON):
 	$(PYTHON) -m venv $(VENV)
@@ -34,15 +34,33 @@ demo: $(STAMP)
 
 # pytest exits 5 when it collects nothing; that is not a failure of ours to
 # hide, but it must not read as a crash either: say so and exit 0.
-test: $(STAMP)
+test: $(STAMP) chromium
 	$(VENV_PYTHON) -m pytest; status=$$?; \
 	if [ $$status -eq 5 ]; then echo "pytest collected no tests"; exit 0; fi; \
 	exit $$status
 
+# The deterministic tier (no real-time, notebook, browser or slow tests):
+# under a minute; tests/conftest.py assigns the tiers.
+test-fast: $(STAMP)
+	$(VENV_PYTHON) -m pytest -m "not realtime and not notebook and not browser and not slow"
+
+# The replay test renders in headless Chromium (Debian's package): installed
+# here, by the set-up, never by the suite.
+CHROMIUM := /usr/bin/chromium
+chromium:
+	@if [ ! -x $(CHROMIUM) ]; then \
+	  if [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null; then \
+	    DEBIAN_FRONTEND=noninteractive apt-get update -qq && \
+	    DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium >/dev/null; \
+	  else \
+	    echo "$(CHROMIUM) is missing and apt-get needs root: the browser test will fail"; \
+	  fi; \
+	fi
+
 # JupyterLab on this machine only (127.0.0.1); open the URL it prints.
 notebook: $(STAMP)
 	$(VENV_PYTHON) -m pip install --quiet -e ".[test,notebook]"
-	$(VENV)/bin/jupyter lab notebooks/ --ip=127.0.0.1 --no-browser
+	$(VENV)/bin/jupyter lab notebooks/ --ip=127.0.0.1 --no-browser $$( [ "$$(id -u)" = 0 ] && echo --allow-root )
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check saros_drake tests notebooks

@@ -10,7 +10,6 @@ light plus some white (ambient, specular), and neither changes the hue.
 
 import colorsys
 import os
-import shutil
 import signal
 import subprocess
 import xml.etree.ElementTree as ElementTree
@@ -31,7 +30,6 @@ WINDOW = (1280, 800)  # px
 # and drawn in the first few hundred; the rest lets the animation start.
 VIRTUAL_TIME_BUDGET = 3000
 BROWSER_TIMEOUT = 120  # s
-INSTALL_TIMEOUT = 900  # s, for each apt-get step
 CHROMIUM_FLAGS = (
     "--headless",
     "--no-sandbox",  # root in a container
@@ -125,26 +123,13 @@ def chaser_visible(rgb: np.ndarray) -> list[str]:
 
 
 def _chromium() -> str:
-    """The Chromium binary; installed from Debian when missing (as root)."""
-    if Path(CHROMIUM).exists():
-        return CHROMIUM
-    apt = shutil.which("apt-get")
-    if apt is None or os.geteuid() != 0:
-        pytest.skip(f"{CHROMIUM} is missing and apt-get cannot run here (needs root)")
-    environment = {**os.environ, "DEBIAN_FRONTEND": "noninteractive"}
-    for command in ([apt, "update"], [apt, "install", "-y", "chromium"]):
-        try:
-            subprocess.run(
-                command,
-                env=environment,
-                capture_output=True,
-                timeout=INSTALL_TIMEOUT,
-                check=True,
-            )
-        except (subprocess.SubprocessError, OSError) as error:
-            pytest.skip(f"{CHROMIUM} is missing and '{' '.join(command)}' failed: {error}")
+    """The Chromium binary. ``make test`` installs Debian's package when it
+    is missing; the suite itself installs nothing."""
     if not Path(CHROMIUM).exists():
-        pytest.skip(f"apt-get install chromium did not provide {CHROMIUM}")
+        pytest.fail(
+            f"{CHROMIUM} is missing: `make test` installs Debian's chromium package "
+            "(apt-get, as root), or install it yourself"
+        )
     return CHROMIUM
 
 

@@ -1,0 +1,43 @@
+"""The suite's tiers, assigned by file in one place.
+
+``make test`` runs every tier (CI); ``make test-fast`` only the deterministic
+one (no marker). The markers:
+
+* ``realtime``: runs paced to the wall clock (HIL loopback, the emulator);
+  they measure timing on a shared machine and take tens of seconds.
+* ``notebook``: executes the notebooks headless.
+* ``browser``: renders a replay in headless Chromium.
+* ``slow``: long deterministic runs (whole scenarios, conservation).
+"""
+
+from pathlib import Path
+
+import pytest
+
+TIERS = {
+    "realtime": ("hil/test_hil_loopback.py", "hil/test_epos_mock.py"),
+    "notebook": ("test_notebooks.py",),
+    "browser": ("test_browser_replay.py",),
+    "slow": (
+        "test_conservation.py",
+        "test_cooperative.py",
+        "test_scenarios.py",
+        "test_physics_checks.py",
+        "outputs/test_replay.py",
+        "test_cli.py",
+    ),
+}
+_TESTS = Path(__file__).resolve().parent
+
+
+def pytest_configure(config):
+    for marker in TIERS:
+        config.addinivalue_line("markers", f"{marker}: see tests/conftest.py")
+
+
+def pytest_collection_modifyitems(items):
+    by_file = {_TESTS / path: marker for marker, paths in TIERS.items() for path in paths}
+    for item in items:
+        marker = by_file.get(Path(str(item.fspath)).resolve())
+        if marker:
+            item.add_marker(getattr(pytest.mark, marker))
