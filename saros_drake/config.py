@@ -705,20 +705,16 @@ def _below(lows, highs, where: str, low_name: str, high_name: str, source: str):
             )
 
 
-def _period(value: float, where: str, duration: float, source: str) -> None:
+def _period(value: float, where: str, source: str) -> None:
     """A period or step (s) that keeps a run's step count finite: at least
-    MIN_PERIOD and no longer than the run."""
+    MIN_PERIOD. (One longer than the run is harmless: a run shortened with
+    ``--duration`` still samples at t = 0.)"""
     if not value > 0.0:
         raise ConfigError(f"{source}: {where} must be > 0 s, got {value!r}")
     if value < MIN_PERIOD:
         raise ConfigError(
             f"{source}: {where} = {value!r} s is below {MIN_PERIOD:g} s: a run may take at "
             f"most {1.0 / MIN_PERIOD:.0f} steps per simulated second"
-        )
-    if value > duration:
-        raise ConfigError(
-            f"{source}: {where} = {value!r} s is longer than the run "
-            f"(scenario.duration = {duration!r} s)"
         )
 
 
@@ -734,7 +730,7 @@ def validate_config(config: SarosConfig, source: str = "config") -> SarosConfig:
     instance_of(source, str, "source")
     _walk(config, SarosConfig, "", source)
     scenario = config.scenario
-    # First: every period is judged against the run's length.
+    # First: the log's size is judged against the run's length.
     if scenario.duration <= 0.0:
         raise ConfigError(f"{source}: scenario.duration must be > 0 s, got {scenario.duration!r}")
     duration = scenario.duration
@@ -743,18 +739,18 @@ def validate_config(config: SarosConfig, source: str = "config") -> SarosConfig:
     if plant.time_step < 0.0:
         raise ConfigError(f"{source}: plant.time_step must be >= 0 s, got {plant.time_step!r}")
     if plant.time_step > 0.0:
-        _period(plant.time_step, "plant.time_step", duration, source)
+        _period(plant.time_step, "plant.time_step", source)
     if plant.integration_scheme not in INTEGRATION_SCHEMES:
         raise ConfigError(
             f"{source}: plant.integration_scheme = {short_repr(plant.integration_scheme)} is "
             f"not one of Drake's: {', '.join(INTEGRATION_SCHEMES)}"
         )
-    _period(plant.max_step_size, "plant.max_step_size", duration, source)
+    _period(plant.max_step_size, "plant.max_step_size", source)
     if not 0.0 < plant.accuracy < 1.0:
         raise ConfigError(f"{source}: plant.accuracy must be in (0, 1), got {plant.accuracy!r}")
 
     attitude = config.attitude_control
-    _period(attitude.period, "attitude_control.period", duration, source)
+    _period(attitude.period, "attitude_control.period", source)
     for name in ("kp", "ki", "kd"):
         _sized(getattr(attitude, name), 3, f"attitude_control.{name}", source, non_negative=True)
     _sized(attitude.torque_limit, 3, "attitude_control.torque_limit", source, positive=True)
@@ -778,7 +774,7 @@ def validate_config(config: SarosConfig, source: str = "config") -> SarosConfig:
         )
 
     trajectory = config.joint_trajectory
-    _period(trajectory.period, "joint_trajectory.period", duration, source)
+    _period(trajectory.period, "joint_trajectory.period", source)
     for name in ("max_velocity", "max_acceleration", "max_jerk"):
         _sized(getattr(trajectory, name), 3, f"joint_trajectory.{name}", source, positive=True)
     _sized(trajectory.min_position, 3, "joint_trajectory.min_position", source)
@@ -813,7 +809,14 @@ def validate_config(config: SarosConfig, source: str = "config") -> SarosConfig:
 
     _validate_hil(config.hil, source)
 
-    _period(scenario.log_period, "scenario.log_period", duration, source)
+    _period(scenario.log_period, "scenario.log_period", source)
+    if scenario.log_period > duration:
+        # The log's first two rows (t = 0 and one period) are what every
+        # figure and rate needs.
+        raise ConfigError(
+            f"{source}: scenario.duration = {duration!r} s is shorter than one "
+            f"scenario.log_period ({scenario.log_period!r} s): the log needs two samples"
+        )
     rows = duration / scenario.log_period
     if rows > MAX_LOG_ROWS:
         raise ConfigError(

@@ -77,7 +77,7 @@ from pydrake.systems.primitives import Adder, Demultiplexer, MatrixGain, PassThr
 
 from saros_drake.arm_dynamics import ArmDynamics
 from saros_drake.config import InitialState, SarosConfig, validate_config
-from saros_drake.kinematics import rotation_from_attitude_angles
+from saros_drake.kinematics import instance_of, rotation_from_attitude_angles
 from saros_drake.model import ChaserHandles, TargetHandles, add_chaser, add_target
 from saros_drake.systems.attitude_pid import AttitudePid
 from saros_drake.systems.joint_reference import make_joint_reference
@@ -180,7 +180,10 @@ def add_saros(
     ``attitude_feedforward_torque``, which may stay open); ``outputs`` are
     free to use.
     """
-    config = validate_config(copy.deepcopy(config))
+    instance_of(builder, DiagramBuilder, "builder")
+    if meshcat is not None:
+        instance_of(meshcat, Meshcat, "meshcat")
+    config = validate_config(copy.deepcopy(instance_of(config, SarosConfig, "config")))
     plant, scene_graph, chaser, target = add_chaser_and_target(
         builder, config, config.plant.time_step
     )

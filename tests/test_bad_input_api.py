@@ -602,20 +602,17 @@ FIELD_CASES = list(_field_cases())
 PHYSICAL_CASES = {
     "plant.time_step negative": ("plant.time_step", -1.0),
     "plant.time_step tiny": ("plant.time_step", 1e-9),
-    "plant.time_step longer than the run": ("plant.time_step", 100.0),
     "plant.integration_scheme bogus": ("plant.integration_scheme", "bogus"),
     "plant.integration_scheme empty": ("plant.integration_scheme", ""),
     "plant.max_step_size zero": ("plant.max_step_size", 0.0),
     "plant.max_step_size negative": ("plant.max_step_size", -0.1),
     "plant.max_step_size 1e-9": ("plant.max_step_size", 1e-9),
     "plant.max_step_size 1e-6": ("plant.max_step_size", 1e-6),
-    "plant.max_step_size longer than the run": ("plant.max_step_size", 61.0),
     "plant.accuracy zero": ("plant.accuracy", 0.0),
     "plant.accuracy one": ("plant.accuracy", 1.0),
     "plant.accuracy negative": ("plant.accuracy", -1e-5),
     "attitude_control.period zero": ("attitude_control.period", 0.0),
     "attitude_control.period 1e-7": ("attitude_control.period", 1e-7),
-    "attitude_control.period longer than the run": ("attitude_control.period", 1000.0),
     "attitude_control.kp negative": (
         "attitude_control.kp",
         [45.0, -1.0, 45.0],
@@ -678,7 +675,6 @@ PHYSICAL_CASES = {
     "scenario.duration too many log rows": ("scenario.duration", 1e9),
     "scenario.log_period zero": ("scenario.log_period", 0.0),
     "scenario.log_period 1e-6": ("scenario.log_period", 1e-6),
-    "scenario.log_period longer than the run": ("scenario.log_period", 100.0),
     "scenario.events[0].time after the end": ("scenario.events[0].time", 61.0),
     "scenario.events[0].time negative": ("scenario.events[0].time", -1.0),
     "scenario.events[0].attitude_command two": ("scenario.events[0].attitude_command", [0, 0]),
@@ -781,3 +777,12 @@ def test_numpy_scalars_in_a_config_are_accepted():
     config.scenario.criteria[0].components = [np.int64(0)]
     config.hil.abort_after_misses = np.int64(25)
     assert validate_config(config) is config
+
+
+def test_a_run_shorter_than_one_log_period_is_refused_naming_both():
+    config = SarosConfig()
+    config.scenario.duration = 0.1
+    with pytest.raises(ConfigError, match=r"scenario\.duration = 0\.1 s .*scenario\.log_period"):
+        validate_config(config)
+    config.scenario.duration = 0.125  # one period: two samples
+    validate_config(config)

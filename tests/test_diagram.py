@@ -264,3 +264,17 @@ def test_make_simulator_applies_initial_velocities_and_integrator():
         builder.Connect(source.get_output_port(), saros.inputs[name])
     with pytest.raises(ValueError, match="SAROS input 'robot_enable' is not connected"):
         make_simulator(builder.Build(), saros)
+
+
+@pytest.mark.parametrize(
+    ("arguments", "named"),
+    [
+        ((None, SarosConfig()), "builder"),
+        ((DiagramBuilder(), None), "config"),
+        ((DiagramBuilder(), {"plant": {}}), "config"),
+        ((DiagramBuilder(), SarosConfig(), "meshcat"), "meshcat"),
+    ],
+)
+def test_add_saros_names_a_wrong_argument(arguments, named):
+    with pytest.raises(TypeError, match=f"^{named} must be"):
+        add_saros(*arguments)
