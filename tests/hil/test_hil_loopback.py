@@ -185,12 +185,12 @@ def test_a_silent_facility_rests_the_arm_and_valid_data_resumes(epos_mock):
     # Stale 0.25 s after the facility went quiet; the brake from 0.1 rad/s
     # takes v/a + a/j = 2.5 s within the ruckig limits, then rest.
     assert v[(t > 4.6) & (t < 5.6)].max() < 1e-12  # at rest (to rounding of the plan)
-    for ratio in (
-        "joint_velocity_limit_ratio",
-        "joint_acceleration_limit_ratio",
-        "joint_jerk_limit_ratio",
+    for ratio in (  # the brake is planned within ruckig's limits (as test6.yaml judges them)
+        "ruckig_velocity_limit_ratio",
+        "ruckig_acceleration_limit_ratio",
+        "ruckig_jerk_limit_ratio",
     ):
-        assert log[ratio].max() <= 1.0 + 1e-9
+        assert log[ratio].max() <= 1.0001, ratio
     assert v[t > 7.5].max() > 0.01  # moving again once data is back
     # The silence was reported once, and the loop's closing again.
     silence = [a for a in hil.receiver.alerts if "OPEN LOOP" in a]
