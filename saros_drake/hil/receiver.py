@@ -334,7 +334,6 @@ class EposReceiver(LeafSystem):
         *,
         rules: LinkRules,
         alerts: AlertPrinter | None = None,
-        wall_clock=None,
     ):
         super().__init__()
         self._period = 1.0 / float(config.rate)
@@ -343,7 +342,6 @@ class EposReceiver(LeafSystem):
         self._timeout = float(config.stale_timeout)
         self._silence = float(config.first_target_timeout)
         self._printer = alerts
-        self._wall = wall_clock or wall_stamp
         R_FW = rotation_from_attitude_angles(config.attitude_FW)
         self._R_WF = R_FW.T
         self._p_FW = np.asarray(config.p_FW, dtype=float)
@@ -406,7 +404,7 @@ class EposReceiver(LeafSystem):
     def _update(self, context, state):
         current = self._get(context).copy()
         now = context.get_time()
-        wall = self._wall()
+        wall = wall_stamp()  # read once per cycle, like the socket
         accepted = current.accepted
         alerts = []
         for datagram, address in self._socket.receive():
