@@ -148,7 +148,7 @@ class AttitudePid(LeafSystem):
         # needs it) while the compensation it computes is not yet known.
         self._law = self.DeclareCacheEntry(
             "the law's demand at this sample (without the compensation)",
-            ValueProducer(allocate=lambda: AbstractValue.Make(None), calc=self._calc_law),
+            ValueProducer(allocate=lambda: AbstractValue.Make(()), calc=self._calc_law),
             prerequisites_of_calc={
                 self.input_port_ticket(port.get_index())
                 for port in (
@@ -189,10 +189,11 @@ class AttitudePid(LeafSystem):
         return rotation_vector(X_WS.rotation().InvertAndCompose(R_WC))
 
     def _calc_law(self, context, value):
-        """(demand_S, integral, R_WS · sat(demand_S)) of this sample, or None
-        when disabled: the demand per axis without the compensation."""
+        """(demand_S, error, integral, R_WS, R_WS · sat(demand_S)) of this
+        sample, or () when disabled: the demand per axis without the
+        compensation."""
         if not self._enable.Eval(context)[0] > 0.5:
-            value.set_value(None)
+            value.set_value(())
             return
         if context.get_discrete_state(self.ENABLED).GetAtIndex(0) > 0.5:
             integral = context.get_discrete_state(self.INTEGRAL).get_value().tolist()
@@ -217,7 +218,7 @@ class AttitudePid(LeafSystem):
 
     def _calc_feedback_torque_W(self, context, output):
         law = self._law.Eval(context)
-        output.SetFromVector(np.zeros(3) if law is None else law[4])
+        output.SetFromVector(np.zeros(3) if not law else law[4])
 
     def _saturated(self, demand):
         return [
@@ -226,7 +227,7 @@ class AttitudePid(LeafSystem):
 
     def _update(self, context, discrete_state):
         law = self._law.Eval(context)
-        if law is None:
+        if not law:
             for group, size in enumerate(self.GROUP_SIZES):
                 discrete_state.get_mutable_vector(group).SetFromVector(np.zeros(size))
             return
