@@ -411,6 +411,9 @@ class JointTrajectoryGenerator(LeafSystem):
     def _calc_plan(self, context) -> _Plan:
         state = context.get_discrete_state()
         groups = {}
+        # Each input once: an Eval costs more than the arithmetic on it.
+        X_WS = self._pose_port.Eval(context)
+        R_WS = X_WS.rotation().matrix()
         was_enabled = state.get_vector(self._enabled_index).GetAtIndex(0) > 0.5
         enable = float(self._enable_port.Eval(context)[0])
         p_AT, rejected = None, not math.isfinite(enable)
@@ -418,7 +421,7 @@ class JointTrajectoryGenerator(LeafSystem):
             if was_enabled and not self._dynamic_correction:
                 p_AT = state.get_vector(self._p_AT_index).get_value()  # frozen at the edge
             else:
-                p_AT = self._measured_target(context)
+                p_AT = self._measured_target(context, X_WS, R_WS)
             rejected = p_AT is None
         if rejected:
             count = state.get_vector(self._rejected_index).GetAtIndex(0) + 1.0
@@ -448,7 +451,7 @@ class JointTrajectoryGenerator(LeafSystem):
                 end = (goal, zeros, zeros)
             else:
                 if at_rest:
-                    scale = self._move_scale(context, q, goal)
+                    scale = self._move_scale(context, X_WS, R_WS, q, goal)
                 end, duration, replanned = self._move_step(
                     q, v, a, goal, self._limits.scaled(scale), previous_duration
                 )
@@ -463,16 +466,15 @@ class JointTrajectoryGenerator(LeafSystem):
         groups[self._duration_index] = [duration]
         for index, value in zip((self._q_index, self._v_index, self._a_index), end, strict=True):
             groups[index] = value
-        compensation_W = self._period_loads(context, start, end, groups)
+        compensation_W = self._period_loads(context, X_WS, R_WS, start, end, groups)
         groups[self._compensation_index] = compensation_W
-        R_WS = self._pose_port.Eval(context).rotation().matrix()
         # Plain int keys: Drake copies cache values (deepcopy) with contexts.
-        groups = {int(index): np.asarray(value, dtype=float) for index, value in groups.items()}
+        groups = {int(index): value for index, value in groups.items()}
         return _Plan(groups, R_WS.T @ compensation_W)
 
     # ---------------------------------------------------------------- pieces
 
-    def _period_loads(self, context, start, end, groups) -> np.ndarray:
+    def _period_loads(self, context, X_WS, R_WS, start, end, groups) -> np.ndarray:
         """Writes the reference's input for the period from ``start`` to
         ``end`` into ``groups``; returns the compensation torque (W)."""
         position = self._hermite @ np.concatenate([start, end])
@@ -482,16 +484,20 @@ class JointTrajectoryGenerator(LeafSystem):
         # the satellite turns or its actuator pushes: that is what moves an
         # arm held at rest (a slew). Below these the feed-forward would be
         # < 0.01 N·m, which the servo's integral takes.
+        w_WS_S = _optional(self._rate_port, context)
+        feedback_W = _optional(self._torque_port, context)
         moving = self._dynamics is not None and (
             start[1].any()
             or start[2].any()
             or end[1].any()
             or end[2].any()
-            or np.abs(_optional(self._rate_port, context)).max() > _HOLD_RATE
-            or np.abs(_optional(self._torque_port, context)).max() > _HOLD_TORQUE
+            or max(map(abs, w_WS_S)) > _HOLD_RATE
+            or max(map(abs, feedback_W)) > _HOLD_TORQUE
         )
         if moving:
-            maps = self._mid_period_maps(context, position)
+            theta = self._mid_position @ position
+            theta_dot = self._mid_velocity @ position[1:]
+            maps = self._dynamics.load_maps(X_WS, R_WS @ w_WS_S, theta, theta_dot)
             if self._cooperative and self._attitude_control_on(context):
                 if self._impulse:
                     # The mean acceleration of the period: its velocity change.
@@ -501,7 +507,7 @@ class JointTrajectoryGenerator(LeafSystem):
                 compensation_W = maps.reaction_torque_W(theta_ddot)
             # This period's attitude torque: the law's own and the
             # compensation (the budget keeps their sum below saturation).
-            torque_W = _optional(self._torque_port, context) + compensation_W
+            torque_W = feedback_W + compensation_W
             if self._servo_feedforward:
                 # τ_ff(τ) = M̃ θ̈_d(τ) + b + K τ_W: its Taylor rows are M̃
                 # times those of θ̈_d, plus the constant.
@@ -515,14 +521,7 @@ class JointTrajectoryGenerator(LeafSystem):
         port = self._control_port
         return not port.HasValue(context) or port.Eval(context)[0] > 0.5
 
-    def _mid_period_maps(self, context, position_taylor):
-        X_WS = self._pose_port.Eval(context)
-        w_WS_W = X_WS.rotation().matrix() @ _optional(self._rate_port, context)
-        theta = self._mid_position @ position_taylor
-        theta_dot = self._mid_velocity @ position_taylor[1:]
-        return self._dynamics.load_maps(X_WS, w_WS_W, theta, theta_dot)
-
-    def _move_scale(self, context, q, goal) -> float:
+    def _move_scale(self, context, X_WS, R_WS, q, goal) -> float:
         """The retiming factor s for a cooperative move from rest at ``q`` to
         ``goal``: 1 when its predicted reaction torque stays within the
         budget, else the s that brings its peak down to the budget (the
@@ -537,8 +536,7 @@ class JointTrajectoryGenerator(LeafSystem):
         move = self._trajectory(ControlInterface.Position, self._limits, q, zeros, zeros, goal)
         if move is None:
             return 1.0
-        X_WS = self._pose_port.Eval(context)
-        R_SW = X_WS.rotation().matrix().T
+        R_SW = R_WS.T
         peak = np.zeros(3)
         for t in np.linspace(0.0, move.duration, _BUDGET_SAMPLES):
             theta, theta_dot, theta_ddot = (np.array(x) for x in move.at_time(t))
@@ -547,14 +545,12 @@ class JointTrajectoryGenerator(LeafSystem):
         worst = float(np.max(peak / self._torque_budget))
         return 1.0 if worst <= 1.0 else 1.0 / math.sqrt(worst)
 
-    def _measured_target(self, context) -> np.ndarray | None:
+    def _measured_target(self, context, X_WS, R_WS) -> np.ndarray | None:
         """p_AT from the current inputs, or None when they are not usable:
         not finite, or X_WS not a rotation (release builds of Drake do not
         check that themselves). Cheap checks: this runs every period."""
         p_WT = self._target_port.Eval(context)
-        X_WS = self._pose_port.Eval(context)
         rotation = X_WS.rotation()
-        R_WS = rotation.matrix()
         p_WS = X_WS.translation()
         if not math.isfinite(p_WT.sum() + R_WS.sum() + p_WS.sum()):
             return None
