@@ -25,6 +25,7 @@ TIERS = {
         "test_physics_checks.py",
         "outputs/test_replay.py",
         "test_cli.py",
+        "hil/test_bad_input.py",
     ),
 }
 _TESTS = Path(__file__).resolve().parent
