@@ -107,19 +107,23 @@ def test_output_is_the_held_polynomials_over_two_periods():
         start = end
 
 
-def _drake_accelerations(plant, chaser, context, X_WS, w_WS_W, theta, theta_dot, tau_j, tau_W):
+def _drake_accelerations(X_WS, theta, theta_dot):
+    """v̇(τ_j, τ_W) of Drake's own chaser plant at this state (satellite not
+    turning, its CoM moving: the CoM's velocity does not matter)."""
+    plant, chaser = make_chaser_plant()
+    context = plant.CreateDefaultContext()
     plant.SetFreeBodyPose(context, chaser.satellite, X_WS)
     for joint, angle in zip(chaser.joints, theta, strict=True):
         joint.set_angle(context, angle)
-    v = np.zeros(plant.num_velocities())
-    v[0:3] = w_WS_W
-    v[3:6] = [0.3, -0.1, 0.2]  # the CoM's velocity does not matter
-    v[6:9] = theta_dot
-    plant.SetVelocities(context, v)
-    u = np.concatenate([tau_W, np.zeros(3), tau_j])
-    plant.get_applied_generalized_force_input_port().FixValue(context, u)
+    plant.SetVelocities(context, np.concatenate([np.zeros(3), [0.3, -0.1, 0.2], theta_dot]))
     plant.get_actuation_input_port().FixValue(context, np.zeros(3))
-    return plant.get_generalized_acceleration_output_port().Eval(context)
+
+    def accelerations(tau_j, tau_W):
+        u = np.concatenate([tau_W, np.zeros(3), tau_j])
+        plant.get_applied_generalized_force_input_port().FixValue(context, u)
+        return plant.get_generalized_acceleration_output_port().Eval(context)
+
+    return accelerations
 
 
 @pytest.mark.parametrize("seed", range(5))
@@ -129,38 +133,17 @@ def test_arm_load_maps_agree_with_drake_forward_dynamics(seed):
     and with a rate only the rigid ensemble's own gyroscopic term is left."""
     rng = np.random.default_rng(seed)
     model = ArmDynamics()
-    plant, chaser = make_chaser_plant()
-    context = plant.CreateDefaultContext()
     X_WS = RigidTransform(RollPitchYaw(*rng.uniform(-1, 1, 3)), rng.normal(size=3))
     theta = rng.uniform([-3, -0.4, 0.1], [3, 3, 3])
     theta_dot = rng.normal(size=3) * 0.1
     theta_ddot = rng.normal(size=3) * 0.05
     tau_W = rng.normal(size=3)
     maps = model.load_maps(X_WS, np.zeros(3), theta, theta_dot)
-    vdot = _drake_accelerations(
-        plant,
-        chaser,
-        context,
-        X_WS,
-        np.zeros(3),
-        theta,
-        theta_dot,
-        maps.joint_torques(theta_ddot, tau_W),
-        tau_W,
-    )
+    accelerations = _drake_accelerations(X_WS, theta, theta_dot)
+    vdot = accelerations(maps.joint_torques(theta_ddot, tau_W), tau_W)
     np.testing.assert_allclose(vdot[6:9], theta_ddot, atol=1e-12)
     compensation = maps.reaction_torque_W(theta_ddot)
-    vdot = _drake_accelerations(
-        plant,
-        chaser,
-        context,
-        X_WS,
-        np.zeros(3),
-        theta,
-        theta_dot,
-        maps.joint_torques(theta_ddot, compensation),
-        compensation,
-    )
+    vdot = accelerations(maps.joint_torques(theta_ddot, compensation), compensation)
     np.testing.assert_allclose(vdot[0:3], 0.0, atol=1e-12)
     np.testing.assert_allclose(vdot[6:9], theta_ddot, atol=1e-12)
     # The arm at rest relative to the satellite: nothing to cancel.
