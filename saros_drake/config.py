@@ -195,9 +195,9 @@ class InitialState:
 class TargetConfig:
     """The target satellite, drawn in Meshcat; its handle is the default T."""
 
-    #: Pose of the target body: position in W (m) ...
+    #: Position of the target body in W (m).
     position_W: list[float] = field(default_factory=lambda: [3.0, 0.0, 1.5])
-    #: ... and its 1-2-3 attitude angles (rad).
+    #: Attitude of the target body, 1-2-3 angles of R_WT (rad).
     attitude: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
 
 
@@ -223,31 +223,31 @@ class Event:
 class Criterion:
     """A pass criterion: a metric of a logged signal compared to a threshold.
 
-    Metrics over the samples with ``start <= t <= end`` (``end`` unset = the
+    The metric (:data:`METRIC_MEANINGS` says what each does) is taken over
+    the window of samples with ``start <= t <= end`` (``end`` unset = the
     end of the run), of the chosen components (empty = all), after
-    subtracting ``reference`` (another logged signal) if set:
-
-    * ``max_abs``: max |x|;
-    * ``final_abs``: max |x| at the last sample of the window;
-    * ``max_change``: max |x(t) - x(start)|;
-    * ``final_change``: max |x(end) - x(start)|;
-    * ``max_norm``/``final_norm``: the Euclidean norm over components,
-      maximum over the window or at its end;
-    * ``max_norm_change``: max ‖x(t) - x(start)‖;
-    * ``overshoot``: with ``reference`` (not subtracted then), the largest
-      fraction by which a component passes the reference's final value,
-      relative to its step from the window's first sample.
+    subtracting ``reference`` (another logged signal) if set.
     """
 
+    #: What the protocol calls it (one line; must not be empty).
     name: str = ""
+    #: The logged signal judged (one of saros_drake.scenarios.LOG_SIGNALS).
     signal: str = ""
+    #: How the window is measured: one of METRICS (docs/scenario-schema.md
+    #: says what each measures).
     metric: str = "max_abs"
+    #: The bound the measure is compared to, in the signal's unit.
     threshold: float = 0.0
     #: "<=" (pass when the measure is at most the threshold) or ">=".
     comparison: str = "<="
+    #: A logged signal subtracted from ``signal`` before the metric (its
+    #: final value for "overshoot"); empty: none.
     reference: str = ""
+    #: The components of the signal judged (0-based); empty: all.
     components: list[int] = field(default_factory=list)
+    #: Start of the window (s).
     start: float = 0.0
+    #: End of the window (s); null: the end of the run.
     end: float | None = None
     #: The report's claim this criterion makes measurable.
     description: str = ""
@@ -257,6 +257,7 @@ class Criterion:
 class ScenarioConfig:
     """A scenario: the test-plan step it plays and how it is judged."""
 
+    #: The scenario's name: the protocol's title and the run folder's prefix.
     name: str = "unnamed"
     #: One line for `saros list`.
     description: str = ""
@@ -266,7 +267,9 @@ class ScenarioConfig:
     #: a 320 s run (each row evaluates the arm's load, the plant's forward
     #: dynamics, in Python: logging every sample costs a third of a run).
     log_period: float = 1.0 / 8.0
+    #: The timeline, in time order.
     events: list[Event] = field(default_factory=list)
+    #: How the run is judged; all must pass.
     criteria: list[Criterion] = field(default_factory=list)
     #: A scenario (shipped name or file) to run beside this one for the
     #: ``attitude_error_comparison.png`` figure; empty: none.
@@ -357,16 +360,23 @@ class SarosConfig:
 #: Values of ``AttitudeControlConfig.feedforward_sampling``.
 FEEDFORWARD_SAMPLINGS = ("impulse", "start")
 
-METRICS = (
-    "max_abs",
-    "final_abs",
-    "max_change",
-    "final_change",
-    "max_norm",
-    "final_norm",
-    "max_norm_change",
-    "overshoot",
-)
+#: What each ``Criterion.metric`` measures over the window's samples x(t)
+#: (the signal less its reference, if set) of the chosen components.
+METRIC_MEANINGS = {
+    "max_abs": "max |x|",
+    "final_abs": "max |x| at the last sample of the window",
+    "max_change": "max |x(t) - x(start)|",
+    "final_change": "max |x(end) - x(start)|",
+    "max_norm": "max over the window of the Euclidean norm over components",
+    "final_norm": "the Euclidean norm over components at the window's end",
+    "max_norm_change": "max ‖x(t) - x(start)‖",
+    "overshoot": (
+        "with a reference (not subtracted then): the largest fraction by which a component "
+        "passes the reference's final value, relative to its step from the window's first sample"
+    ),
+}
+#: The values of ``Criterion.metric``.
+METRICS = tuple(METRIC_MEANINGS)
 
 
 #: Shortest period or step (s) a config may ask for: at most 1e5 steps per
@@ -413,6 +423,12 @@ def load_config(path: str | Path) -> SarosConfig:
         # Drake's loader drops the document's private keys (anchors and
         # templates live there); so do we, before checking the rest.
         raw = {key: value for key, value in raw.items() if not str(key).startswith("_")}
+    return _config_from_data(raw, source)
+
+
+def _config_from_data(raw, source: str) -> SarosConfig:
+    """The validated SarosConfig of a scenario's YAML data (a file's or one
+    with overrides), its types checked field by field first."""
     _check_types(raw, SarosConfig, "", source)
     try:
         # The checked data, dumped: what yaml_load_typed reads is exactly
@@ -424,6 +440,111 @@ def load_config(path: str | Path) -> SarosConfig:
         raise ConfigError(f"{source}: {error}") from None
     validate_config(config, source=source)
     return config
+
+
+def config_data(config: SarosConfig) -> dict:
+    """``config`` as plain YAML data: sections and list items as dicts in
+    field order, tuples and 1-D arrays as lists, numpy scalars as Python
+    numbers; what a scenario file with every key set would hold."""
+    instance_of(config, SarosConfig, "config")
+    return _plain(config)
+
+
+def _plain(value):
+    if dataclasses.is_dataclass(value):
+        return {item.name: _plain(getattr(value, item.name)) for item in dataclasses.fields(value)}
+    if isinstance(value, list | tuple | np.ndarray):
+        return [_plain(item) for item in value]
+    if isinstance(value, np.generic):
+        return value.item()
+    return value
+
+
+#: One step of an override's path: a key, then list indices (``criteria[0]``).
+_PATH_STEP = re.compile(r"(?P<key>[A-Za-z_][A-Za-z0-9_]*)(?P<indices>(?:\[[0-9]+\])*)")
+
+
+def apply_overrides(
+    config: SarosConfig, overrides: list[str], source: str = "--set"
+) -> SarosConfig:
+    """A validated copy of ``config`` with each ``"PATH=VALUE"`` of
+    ``overrides`` applied in order; ``config`` is not changed.
+
+    PATH is a field's dotted path, a list item named by its index
+    (``scenario.criteria[0].threshold``). VALUE is YAML flow, read as a
+    scenario file's values are: ``true``, ``0.1``, ``[1, 2, 3]``, ``"text"``;
+    a mapping given to a section sets the keys it names, as that many
+    overrides would. The result is checked as a scenario file is, once all
+    are applied (so limits that must move together can).
+
+    Raises:
+        ConfigError: naming ``source`` and the path: a text that is not
+            PATH=VALUE, an unknown key (with the known keys at that level),
+            an index out of range, bad YAML, or what a scenario file with
+            that value would be refused for.
+        ArgumentTypeError: when ``config`` is not a SarosConfig or an
+            override not a string.
+    """
+    validate_config(config)
+    instance_of(source, str, "source")
+    data = config_data(config)
+    for override in overrides:
+        instance_of(override, str, "override")
+        path, equals, text = override.partition("=")
+        path = path.strip()
+        if not equals or not path:
+            raise ConfigError(
+                f"{source} {short_repr(override)}: expected PATH=VALUE, for example "
+                "attitude_control.kp=[50,50,50]"
+            )
+        _set_path(data, path, _parse_yaml(text, f"{source} {path}"), source)
+    return _config_from_data(data, source)
+
+
+def _set_path(data: dict, path: str, value, source: str) -> None:
+    """Puts ``value`` at ``path`` of the scenario data ``data``, naming what
+    does not exist; a mapping for a section sets its keys one by one."""
+    node, schema, where = data, SarosConfig, ""
+    parent, slot = None, None
+    for step in path.split("."):
+        match = _PATH_STEP.fullmatch(step)
+        if match is None:
+            raise ConfigError(
+                f"{source} {short_repr(path)}: not a dotted path of keys (such as "
+                "joint_trajectory.max_velocity or scenario.criteria[0].threshold)"
+            )
+        if typing.get_origin(schema) is list:
+            raise ConfigError(
+                f"{source} {path}: {where} is a list: name an item by its index, {where}[0]"
+            )
+        if not dataclasses.is_dataclass(schema):
+            raise ConfigError(f"{source} {path}: {where} is a value, not a section with keys")
+        hints = typing.get_type_hints(schema)
+        key = match["key"]
+        if key not in hints:
+            close = difflib.get_close_matches(key, hints, n=1)
+            hint = f"did you mean {close[0]}? " if close else ""
+            raise ConfigError(
+                f"{source} {path}: {where or 'a scenario'} has no key {key} "
+                f"({hint}known keys: {', '.join(hints)})"
+            )
+        where = f"{where}.{key}" if where else key
+        parent, slot, node, schema = node, key, node[key], hints[key]
+        for index in map(int, re.findall(r"[0-9]+", match["indices"])):
+            schema = _optional_inner(schema) or schema
+            if typing.get_origin(schema) is not list or node is None:
+                raise ConfigError(f"{source} {path}: {where} is {short_repr(node)}, not a list")
+            if index >= len(node):
+                raise ConfigError(
+                    f"{source} {path}: {where} has {len(node)} items, so no [{index}]"
+                )
+            where = f"{where}[{index}]"
+            parent, slot, node, schema = node, index, node[index], typing.get_args(schema)[0]
+    if dataclasses.is_dataclass(schema) and isinstance(value, dict) and isinstance(node, dict):
+        for key, item in value.items():
+            _set_path(data, f"{path}.{key}", item, source)
+        return
+    parent[slot] = value
 
 
 def _read_scenario_text(path: Path, source: str) -> str:
@@ -556,6 +677,32 @@ _ScenarioLoader.add_implicit_resolver(
     ),
     list("-+0123456789."),
 )
+
+
+class _ScenarioDumper(yaml.SafeDumper):
+    """Writes YAML that _ScenarioLoader reads back unchanged: a string that
+    it would read as a number (1e3, text to YAML 1.1) is quoted."""
+
+
+_ScenarioDumper.yaml_implicit_resolvers = _ScenarioLoader.yaml_implicit_resolvers
+
+
+def yaml_flow(value) -> str:
+    """Plain YAML data (see :func:`config_data`) as one line of YAML flow
+    that a scenario file reads back as ``value``."""
+    # Escaped in double quotes, a string with a line break stays on one line.
+    escaped = isinstance(value, str) and not value.isprintable()
+    text = yaml.dump(
+        value,
+        Dumper=_ScenarioDumper,
+        default_style='"' if escaped else None,
+        default_flow_style=True,
+        width=math.inf,
+        allow_unicode=True,
+        sort_keys=False,
+    )
+    # A scalar document ends with an explicit end marker.
+    return text.removesuffix("...\n").strip()
 
 
 def _parse_yaml(text: str, source: str):
