@@ -7,7 +7,7 @@ import functools
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -30,8 +30,20 @@ from saros_drake.systems.monitors import MONITOR_DERIVED_SIGNALS
 from saros_drake.systems.sequencer import COMMANDS, ScenarioSequencer
 
 SCENARIO_DIR = Path(__file__).resolve().parent
-# Simulated seconds between progress reports.
+# Simulated seconds between progress reports, and between the polls of
+# ``stop``: a signal handler only sets a flag, the run stops here.
 _PROGRESS_STEP = 1.0
+# Simulated times this close count as the same (a criterion's window end,
+# the run's end): the HIL loop reaches the end as k * period.
+_TIME_TOLERANCE = 1e-9
+
+#: Why a run ended before its scenario's end (``ScenarioResult.stopped``):
+#: its ``stop`` asked (``saros``: SIGINT, SIGTERM) ...
+INTERRUPTED = "INTERRUPTED"
+#: ... its drive ended it by its own policy (``saros hil``: deadline misses) ...
+ABORTED = "ABORTED"
+#: ... or the simulation raised.
+ERROR = "ERROR"
 
 #: Logged diagram outputs: every exported vector output.
 LOGGED_OUTPUTS = tuple(name for name in OUTPUT_NAMES if name != "chaser_pose")
@@ -99,6 +111,24 @@ def check_compare_with(config: SarosConfig) -> None:
             ) from None
 
 
+def checked_config(
+    scenario: "str | Path | SarosConfig", duration: float | None = None
+) -> SarosConfig:
+    """Everything :func:`run_scenario` checks before any simulated time
+    passes: ``scenario`` resolved, shortened to ``duration`` (s) if given and
+    validated as shortened, its criteria's signals and its ``compare_with``.
+
+    Raises:
+        ConfigError: naming the field.
+    """
+    config = resolve_scenario(scenario)
+    if duration is not None:
+        config = resolve_scenario(shortened(config, duration))
+    check_criteria_signals(config)
+    check_compare_with(config)
+    return config
+
+
 def list_scenarios() -> list[str]:
     """The names of the shipped scenarios, in test-plan order."""
     names = [path.stem for path in SCENARIO_DIR.glob("*.yaml")]
@@ -140,6 +170,9 @@ class CriterionResult:
     threshold: float
     measured: float
     passed: bool
+    #: False when the run stopped before the criterion's window ended: then
+    #: nothing is measured (NaN) and it does not pass, nor does it fail.
+    evaluated: bool = True
 
 
 @dataclass
@@ -156,9 +189,14 @@ class ScenarioResult:
         wall_time: seconds the simulation and the assembly of its log took.
         started_at, finished_at: local wall-clock time of the run's start
             and end (for the test protocol).
-        error: why the simulation stopped before the scenario's end (the
-            log then holds what was simulated, and ``passed`` is False);
-            empty when it ran to the end.
+        sim_time: the simulated time the run reached (s): the scenario's
+            duration unless it stopped early.
+        stopped: why it stopped before the scenario's end: INTERRUPTED,
+            ABORTED or ERROR; empty when it ran to the end. Criteria whose
+            window it did not reach are then not evaluated.
+        error: what went wrong, for the protocol: why it stopped early, or
+            (a run that reached its end) what its drive reported, such as
+            ``saros hil``'s open loop; ``passed`` is then False.
     """
 
     config: SarosConfig
@@ -169,7 +207,14 @@ class ScenarioResult:
     wall_time: float
     started_at: datetime.datetime
     finished_at: datetime.datetime
+    sim_time: float
+    stopped: str = ""
     error: str = ""
+
+    @property
+    def realtime_factor(self) -> float:
+        """Simulated seconds per wall second, of what was simulated."""
+        return self.sim_time / max(self.wall_time, 1e-9)
 
 
 @dataclass(frozen=True)
@@ -235,8 +280,9 @@ def build_scenario_diagram(
     return ScenarioDiagram(builder.Build(), saros, sequencer, logger, columns, torque_logger)
 
 
-def _advance_batch(progress):
-    """The default drive: AdvanceTo in one-second chunks, reporting progress."""
+def _advance_batch(progress, stop):
+    """The default drive: AdvanceTo in one-second chunks, reporting progress
+    after each, and ending after the one in which ``stop`` asks."""
 
     def drive(simulator: Simulator, scenario: ScenarioDiagram, duration: float) -> None:
         t = 0.0
@@ -245,6 +291,8 @@ def _advance_batch(progress):
             simulator.AdvanceTo(t)
             if progress is not None:
                 progress(t, duration)
+            if stop is not None and stop():
+                return
 
     return drive
 
@@ -288,12 +336,20 @@ def execute_scenario(
     add=add_saros,
     realtime_rate: float = 0.0,
     meshcat: Meshcat | None = None,
+    stop: Callable[[], str] | None = None,
 ) -> tuple[ScenarioResult, ScenarioDiagram]:
     """Builds the scenario's diagram, lets ``drive(simulator, scenario,
-    duration)`` advance it, and judges the log. A drive that raises
-    RuntimeError, ValueError or SystemExit (Drake reports some failures so)
-    stops the run early: the result then holds what was simulated, with the
-    reason in ``error``. ``config`` must be resolved and valid."""
+    duration)`` advance it, and judges the log. ``config`` must be resolved
+    and valid.
+
+    A drive may end the run before the scenario's end; the result then holds
+    what was simulated, says why in ``stopped`` and ``error``, and leaves
+    the criteria whose window was not reached not evaluated. It is
+    INTERRUPTED if ``stop()`` (polled by the drive; it returns why, such as
+    ``"SIGINT"``, or "" to go on) asks by then; ERROR if the drive raised
+    RuntimeError, ValueError or SystemExit (Drake reports some failures so);
+    ABORTED otherwise, with the reason the drive returns (a str).
+    """
     scenario = build_scenario_diagram(config, meshcat, add=add)
     saros = scenario.saros
     config = saros.config
@@ -307,13 +363,20 @@ def execute_scenario(
     simulator.Initialize()
     if meshcat is not None:
         meshcat.StartRecording()
-    error = ""
+    stopped = ""
     try:
         error = drive(simulator, scenario, duration) or ""
     except (RuntimeError, ValueError, SystemExit) as failure:
-        error = " ".join(str(failure).split())
-    if error:
-        error = f"simulation stopped at t = {context.get_time():.6g} s: {error}"
+        stopped, error = ERROR, " ".join(str(failure).split())
+    sim_time = context.get_time()
+    if not stopped and sim_time < duration - _TIME_TOLERANCE:
+        reason = stop() if stop is not None else ""
+        if reason:
+            stopped, error = INTERRUPTED, f"interrupted ({reason})"
+        else:
+            stopped, error = ABORTED, error or "its drive returned early"
+    if stopped:
+        error = f"simulation stopped at t = {sim_time:.6g} s of {duration:g} s: {error}"
     if meshcat is not None:
         meshcat.StopRecording()
     # The log is part of the run's cost: its monitor signals are derived
@@ -328,10 +391,9 @@ def execute_scenario(
     finished_at = datetime.datetime.now().astimezone()
 
     criteria = [
-        evaluate_criterion(criterion, log, duration) for criterion in config.scenario.criteria
+        evaluate_criterion(criterion, log, duration, sim_time=sim_time)
+        for criterion in config.scenario.criteria
     ]
-    if error:
-        criteria = [replace(c, passed=False) for c in criteria]
     result = ScenarioResult(
         config=config,
         log=log,
@@ -341,6 +403,8 @@ def execute_scenario(
         wall_time=wall_time,
         started_at=started_at,
         finished_at=finished_at,
+        sim_time=sim_time,
+        stopped=stopped,
         error=error,
     )
     return result, scenario
@@ -353,6 +417,7 @@ def run_scenario(
     meshcat: Meshcat | None = None,
     progress: Callable[[float, float], None] | None = None,
     duration: float | None = None,
+    stop: Callable[[], str] | None = None,
 ) -> ScenarioResult:
     """Runs a scenario to its end and judges it by its criteria.
 
@@ -366,19 +431,22 @@ def run_scenario(
             simulated second.
         duration: end the run earlier than the scenario does (s), see
             :func:`shortened`.
+        stop: polled after every simulated second; when it returns a reason
+            (not "") the run ends there, INTERRUPTED (see
+            :func:`execute_scenario`). ``saros run`` stops so on SIGINT.
 
     Raises:
         ConfigError: before any simulated time passes, for a bad scenario.
     """
-    config = resolve_scenario(scenario)
-    if duration is not None:
-        config = shortened(config, duration)
-    check_criteria_signals(config)
-    check_compare_with(config)
+    config = checked_config(scenario, duration)
     if not (realtime_rate >= 0.0 and np.isfinite(realtime_rate)):
         raise ConfigError(f"realtime_rate must be a finite number >= 0, got {realtime_rate!r}")
     result, _ = execute_scenario(
-        config, drive=_advance_batch(progress), realtime_rate=realtime_rate, meshcat=meshcat
+        config,
+        drive=_advance_batch(progress, stop),
+        realtime_rate=realtime_rate,
+        meshcat=meshcat,
+        stop=stop,
     )
     return result
 
@@ -561,8 +629,12 @@ def physics_checks(
     }
 
 
-def evaluate_criterion(criterion, log: dict[str, np.ndarray], duration: float) -> CriterionResult:
-    """Measures one criterion on a log (see :class:`saros_drake.config.Criterion`)."""
+def evaluate_criterion(
+    criterion, log: dict[str, np.ndarray], duration: float, *, sim_time: float | None = None
+) -> CriterionResult:
+    """Measures one criterion on a log (see :class:`saros_drake.config.Criterion`)
+    of a run of ``duration`` (s) that reached ``sim_time`` (s; default: its
+    end): a window that ends after ``sim_time`` is not evaluated."""
     if criterion.signal not in log:
         raise ConfigError(
             f"criterion {criterion.name!r}: unknown signal {criterion.signal!r} "
@@ -582,12 +654,25 @@ def evaluate_criterion(criterion, log: dict[str, np.ndarray], duration: float) -
         if reference is not None:
             reference = reference[:, criterion.components]
     end = duration if criterion.end is None else criterion.end
+    if sim_time is not None and end > sim_time + _TIME_TOLERANCE:
+        return CriterionResult(
+            name=criterion.name,
+            description=criterion.description,
+            signal=criterion.signal,
+            metric=criterion.metric,
+            comparison=criterion.comparison,
+            threshold=float(criterion.threshold),
+            measured=math.nan,
+            passed=False,
+            evaluated=False,
+        )
     time_s = log["time"]
-    window = (time_s >= criterion.start - 1e-9) & (time_s <= end + 1e-9)
+    window = (time_s >= criterion.start - _TIME_TOLERANCE) & (time_s <= end + _TIME_TOLERANCE)
     metric = criterion.metric
     if not window.any():
-        # Only a run that stopped early has no samples in a window that
-        # validate_config accepted: nothing measured, nothing passed.
+        # Only a log that ends early, judged without ``sim_time``, has no
+        # samples in a window validate_config accepted: nothing measured,
+        # nothing passed.
         measured = math.nan
     elif metric == "overshoot":
         measured = _overshoot(values[window], reference[window])
