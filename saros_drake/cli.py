@@ -6,7 +6,9 @@ one-line message naming what is wrong.
 """
 
 import argparse
+import functools
 import math
+import os
 import sys
 import time
 from pathlib import Path
@@ -92,14 +94,25 @@ def _print_judgement(result) -> None:
 
 
 def _run(args) -> int:
-    from saros_drake.config import ConfigError
+    from saros_drake.config import ConfigError, apply_overrides
     from saros_drake.outputs.run_files import default_run_dir, write_run_files
-    from saros_drake.scenarios import resolve_scenario, run_scenario, shortened
+    from saros_drake.scenarios import (
+        check_compare_with,
+        check_criteria_signals,
+        resolve_scenario,
+        run_scenario,
+        shortened,
+    )
 
     try:
         config = resolve_scenario(args.scenario)
+        if args.overrides:
+            config = apply_overrides(config, args.overrides)
         if args.duration is not None:
             config = shortened(config, args.duration)
+        # run_scenario checks these too, but only after "running" is printed.
+        check_criteria_signals(config)
+        check_compare_with(config)
     except ConfigError as error:
         print(f"saros run: error: {error}", file=sys.stderr)
         return EXIT_BAD_INPUT
@@ -207,12 +220,48 @@ def _hil(args) -> int:
     return EXIT_OK if result.passed else EXIT_CRITERIA_FAILED
 
 
+def _until_the_reader_stops(handler):
+    """A command that only prints, ended quietly with exit 0 when its reader
+    stops early (``saros list | head -1``), as git's commands end, instead of
+    a BrokenPipeError traceback."""
+
+    @functools.wraps(handler)
+    def command(args) -> int:
+        try:
+            code = handler(args)
+            sys.stdout.flush()  # a closed pipe is found here, not at exit
+        except BrokenPipeError:
+            # Python flushes stdout once more at exit: that flush goes to
+            # /dev/null instead of failing on the closed pipe.
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+            return EXIT_OK
+        return code
+
+    return command
+
+
+@_until_the_reader_stops
 def _list(args) -> int:
     from saros_drake.scenarios import list_scenarios, resolve_scenario
 
     for name in list_scenarios():
         scenario = resolve_scenario(name).scenario
         print(f"{name:<12} {scenario.duration:6g} s  {scenario.description}")
+    return EXIT_OK
+
+
+@_until_the_reader_stops
+def _show(args) -> int:
+    from saros_drake.config import ConfigError
+    from saros_drake.scenarios import resolve_scenario
+    from saros_drake.schema import scenario_template
+
+    try:
+        config = resolve_scenario(args.scenario)
+    except ConfigError as error:
+        print(f"saros show: error: {error}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    sys.stdout.write(scenario_template(config, args.scenario))
     return EXIT_OK
 
 
@@ -290,6 +339,15 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="S",
         help="end after S simulated seconds (events and criteria beyond are dropped)",
     )
+    run.add_argument(
+        "--set",
+        action="append",
+        dest="overrides",
+        metavar="PATH=VALUE",
+        help="override a field of the scenario by its dotted path, VALUE in YAML "
+        "(repeatable): --set attitude_control.kp=[50,50,50] --set "
+        "scenario.criteria[0].threshold=2e-3; 'saros show' lists every field",
+    )
     run.set_defaults(handler=_run)
 
     hil = commands.add_parser(
@@ -356,6 +414,19 @@ def build_parser() -> argparse.ArgumentParser:
     listing = commands.add_parser("list", help="list the shipped scenarios")
     listing.set_defaults(handler=_list)
 
+    show = commands.add_parser(
+        "show",
+        help="print a scenario as a YAML file to edit, every field with its unit",
+        description=(
+            "Print a scenario (a shipped name or a YAML file) with every field of its "
+            "configuration, each with its meaning and unit as a comment. Saved to a file, it "
+            "runs as it is: saros show test6 > my.yaml; saros run my.yaml. Every key: "
+            "docs/scenario-schema.md."
+        ),
+    )
+    show.add_argument("scenario", help="shipped scenario name or path to a scenario YAML")
+    show.set_defaults(handler=_show)
+
     model = commands.add_parser(
         "model", help="print the chaser's mass properties and draw it at theta = 0"
     )
@@ -399,6 +470,7 @@ def main(argv: list[str] | None = None) -> int:
         "hil",
         "epos-mock",
         "list",
+        "show",
         "model",
         "bench",
         "-h",
