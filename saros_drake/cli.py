@@ -96,23 +96,14 @@ def _print_judgement(result) -> None:
 def _run(args) -> int:
     from saros_drake.config import ConfigError, apply_overrides
     from saros_drake.outputs.run_files import default_run_dir, write_run_files
-    from saros_drake.scenarios import (
-        check_compare_with,
-        check_criteria_signals,
-        resolve_scenario,
-        run_scenario,
-        shortened,
-    )
+    from saros_drake.scenarios import checked_config, resolve_scenario, run_scenario
 
     try:
         config = resolve_scenario(args.scenario)
         if args.overrides:
             config = apply_overrides(config, args.overrides)
-        if args.duration is not None:
-            config = shortened(config, args.duration)
-        # run_scenario checks these too, but only after "running" is printed.
-        check_criteria_signals(config)
-        check_compare_with(config)
+        # Everything run_scenario checks, before "running" is printed.
+        config = checked_config(config, args.duration)
     except ConfigError as error:
         print(f"saros run: error: {error}", file=sys.stderr)
         return EXIT_BAD_INPUT
