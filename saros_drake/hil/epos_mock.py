@@ -3,7 +3,7 @@
     saros epos-mock                      # on 127.0.0.1:25000, answers to its peer
     saros epos-mock --listen 127.0.0.1:0 --rate 100 --drop 10 --duration 5
 
-It receives CHASER_STATE datagrams (``saros_drake.hil.wire``, version 1) on
+It receives CHASER_STATE datagrams (``saros_drake.hil.wire``, version 2) on
 one UDP socket, moves an emulated robot towards the commanded chaser pose
 within speed and acceleration limits, and sends TARGET_STATE datagrams back
 from the same socket at a fixed rate, optionally with injected network
@@ -72,8 +72,19 @@ the emulator's own sequence number (0, 1, 2, ... +1 per produced target
 state), ``sim_time`` = the chaser sim_time of the active command (0 before
 any), ``send_time`` = the emulator's monotonic time at packing, ``p_FT`` =
 ``--target`` or the ``--target-script`` interpolated at the tick's emulator
-time n/rate (held constant before its first and after its last row), and
-the measured chaser pose = the emulated robot's pose at that moment.
+time n/rate (held constant before its first and after its last row), or
+``--target`` moved by ``--move``, the measured chaser pose = the emulated
+robot's pose at that moment, and the applied echo (wire version 2): the
+sequence number of the active command and the monotonic time it became
+active (its due time rounded up to the robot's grid; no echo before the
+first command).
+
+``--move AFTER:VX,VY,VZ:FOR``: the target point starts at ``--target`` and,
+AFTER seconds after the first valid chaser state arrived (the run's start,
+whenever the emulator was started), moves at (VX, VY, VZ) m/s for FOR
+seconds, then holds: p_FT = target + v·clamp(T − T_first − AFTER, 0, FOR)
+at the tick's scheduled time T = start_time + n/rate. ``first_chaser_time``
+in the statistics is T_first.
 
 Target script: CSV rows ``time,x,y,z`` (s, m; ``#`` comments and one header
 line allowed), or YAML (``.yaml``/``.yml``): a list of ``[time, x, y, z]``
@@ -128,7 +139,8 @@ by more than 1), ``sequence_skipped`` (numbers jumped over),
 ``faults_corrupt``, ``faults_duplicate``, ``faults_reorder``,
 ``faults_delay``, ``faults_silent``, ``held_at_stop``,
 ``ticks_without_reply``, ``missed_ticks``, ``send_errors``. Then
-``start_time``, ``elapsed`` (s), ``peer``, ``reply`` (HOST:PORT or none),
+``start_time``, ``first_chaser_time`` (monotonic s, "none" before any),
+``elapsed`` (s), ``peer``, ``reply`` (HOST:PORT or none),
 ``robot_valid``, ``robot_p_FS``, ``robot_quaternion_FS`` (comma-separated) and
 ``stopped_by`` (SIGINT, SIGTERM, duration or stop_event).
 
@@ -171,6 +183,7 @@ import numpy as np
 from saros_drake.hil.auth import Signer, fresh, load_key, verify, wall_stamp
 from saros_drake.hil.wire import (
     REJECTION_KINDS,
+    VERSION,
     ChaserState,
     TargetState,
     WireError,
@@ -366,6 +379,8 @@ class MockOptions:
     delay_seconds: float = 0.0  # --delay N:SECONDS, SECONDS
     silent_after: float | None = None  # s, emulator time the silent window starts
     silent_for: float | None = None  # s, its length; None: until the end
+    #: --move AFTER:VX,VY,VZ:FOR: (AFTER s, (VX, VY, VZ) m/s, FOR s), or None.
+    move: tuple[float, tuple[float, float, float], float] | None = None
 
     def validate(self) -> None:
         """Raises ValueError, naming the option, for a value ``run_mock`` cannot use."""
@@ -400,6 +415,15 @@ class MockOptions:
             if self.silent_after is None:
                 raise ValueError("--silent-for: needs --silent-after")
             positive("silent-for", self.silent_for)
+        if self.move is not None:
+            if self.target_script is not None:
+                raise ValueError("--move: moves --target, not a --target-script")
+            after, velocity, duration = self.move
+            values = (after, *velocity, duration)
+            if len(velocity) != 3 or not all(math.isfinite(x) for x in values):
+                raise ValueError(f"--move: expected finite AFTER:VX,VY,VZ:FOR, got {self.move!r}")
+            if after < 0.0 or duration <= 0.0:
+                raise ValueError(f"--move: needs AFTER >= 0 and FOR > 0 s, got {self.move!r}")
 
 
 # --------------------------------------------------------------------------
@@ -434,6 +458,7 @@ class MockStatistics:
     missed_ticks: int = 0
     send_errors: int = 0
     start_time: float = 0.0  # s, monotonic
+    first_chaser_time: float | None = None  # s, monotonic: the first valid chaser state
     elapsed: float = 0.0  # s
     peer: Address | None = None
     reply: Address | None = None
@@ -469,6 +494,10 @@ class MockStatistics:
             ("missed_ticks", self.missed_ticks),
             ("send_errors", self.send_errors),
             ("start_time", repr(self.start_time)),
+            (
+                "first_chaser_time",
+                "none" if self.first_chaser_time is None else repr(self.first_chaser_time),
+            ),
             ("elapsed", f"{self.elapsed:.6f}"),
             ("peer", _format_address(self.peer)),
             ("reply", _format_address(self.reply)),
@@ -531,7 +560,8 @@ class EmulatedRobot:
     slerp for q), so the limits hold between any two reported states.
     Attributes after ``advance(t)``: ``valid``, ``p_FS`` (m), ``v_FS``
     (m/s), ``q_FS`` (w, x, y, z), ``command_sequence`` and
-    ``command_sim_time`` of the active command.
+    ``command_sim_time`` of the active command, and ``command_applied_at``,
+    the (monotonic) grid time it became active.
     """
 
     def __init__(
@@ -551,6 +581,7 @@ class EmulatedRobot:
         self.q_FS = np.array([1.0, 0.0, 0.0, 0.0])
         self.command_sequence: int | None = None
         self.command_sim_time = 0.0
+        self.command_applied_at = 0.0
         self._pending: deque = deque(maxlen=100_000)  # (due, sequence, sim_time, p, q)
         self._origin = 0.0  # monotonic s of grid point 0
         self._k = 0  # the grid point at or before ``time``
@@ -581,6 +612,7 @@ class EmulatedRobot:
         while self._pending and self._pending[0][0] <= t:
             _, sequence, sim_time, p, q = self._pending.popleft()
             self.command_sequence, self.command_sim_time = sequence, sim_time
+            self.command_applied_at = t
             self._p_cmd, self._q_cmd = p, q
 
     def advance(self, t: float) -> None:
@@ -727,6 +759,7 @@ class _Emulator:
         self.signer = Signer(options.key) if options.key is not None else None
         self.newest_stamp: int | None = None  # of the newest accepted signed datagram
         self.start_time = 0.0
+        self.version_reported = False
 
     # -- sending ----------------------------------------------------------
 
@@ -756,15 +789,18 @@ class _Emulator:
             return
         robot = self.robot
         robot.advance(now)
-        p_FT = o.target_script.at(t) if o.target_script is not None else self.target
+        applied = robot.command_sequence is not None and robot.valid
         message = TargetState(
             sequence=self.sequence,
             sim_time=robot.command_sim_time,
             send_time=time.monotonic(),
-            p_FT=p_FT,
+            p_FT=self._target_at(n),
             chaser_pose_valid=robot.valid,
             measured_p_FS=robot.p_FS if robot.valid else np.zeros(3),
             measured_quaternion_FS=robot.q_FS if robot.valid else np.array([1.0, 0, 0, 0]),
+            applied_valid=applied,
+            applied_sequence=robot.command_sequence if applied else 0,
+            applied_time=robot.command_applied_at if applied else 0.0,
         )
         datagram = pack(message)
         if self.signer is not None:
@@ -803,6 +839,18 @@ class _Emulator:
             if self._send(held):
                 s.faults["reorder"] += 1
 
+    def _target_at(self, n: int) -> np.ndarray:
+        """p_FT at tick n: the script's, or the target moved by --move."""
+        o = self.options
+        if o.target_script is not None:
+            return o.target_script.at(n * self.period)
+        first = self.stats.first_chaser_time
+        if o.move is None or first is None:
+            return self.target
+        after, velocity, duration = o.move
+        moved = min(max(self.start_time + n * self.period - first - after, 0.0), duration)
+        return self.target + moved * np.asarray(velocity, dtype=float)
+
     def _release_delayed(self, now: float) -> None:
         while self.delayed and self.delayed[0][0] <= now:
             _, datagram = self.delayed.popleft()
@@ -830,6 +878,15 @@ class _Emulator:
             message = unpack(body)
         except WireError as error:
             kind = error.kind
+            if kind == "version" and not self.version_reported and not self.options.quiet:
+                # Said at once: nothing from that end will ever be accepted.
+                self.version_reported = True
+                print(
+                    f"{PROG}: error: datagrams from {_format_address(sender)} are rejected: "
+                    f"{error} (this emulator speaks wire version {VERSION}; update the other end)",
+                    file=sys.stderr,
+                    flush=True,
+                )
         if s.peer is not None and sender != s.peer:
             kind = "foreign"
         elif kind is None and not isinstance(message, ChaserState):
@@ -842,6 +899,7 @@ class _Emulator:
             self.newest_stamp = stamp
             if s.peer is None:
                 s.peer = sender
+                s.first_chaser_time = t
                 if s.reply is None:
                     s.reply = sender
             event = self.tracker.update(message.sequence)
@@ -1046,6 +1104,21 @@ def _delay(text: str) -> tuple[int, float]:
     return _every(every), _non_negative(seconds)
 
 
+def _move(text: str) -> tuple[float, tuple[float, float, float], float]:
+    parts = text.split(":")
+    if len(parts) != 3:
+        raise argparse.ArgumentTypeError(f"expected AFTER:VX,VY,VZ:FOR, got {text!r}")
+    values = []
+    for name, parse, part in zip(
+        ("AFTER", "VX,VY,VZ", "FOR"), (_non_negative, _point, _positive), parts, strict=True
+    ):
+        try:
+            values.append(parse(part))
+        except argparse.ArgumentTypeError as error:
+            raise argparse.ArgumentTypeError(f"{name} in {text!r}: {error}") from None
+    return tuple(values)
+
+
 def _key(text: str) -> bytes:
     try:
         return load_key(text)
@@ -1107,6 +1180,13 @@ def build_parser() -> argparse.ArgumentParser:
         type=Path,
         metavar="FILE",
         help="CSV or YAML rows time,x,y,z: p_FT interpolated in emulator time",
+    )
+    parser.add_argument_group("target").add_argument(
+        "--move",
+        type=_move,
+        metavar="AFTER:VX,VY,VZ:FOR",
+        help="move --target at (VX,VY,VZ) m/s for FOR s, starting AFTER s after the first "
+        "chaser state (e.g. 2:0,0.01,0:20)",
     )
     robot = parser.add_argument_group("emulated robot")
     robot.add_argument(
@@ -1227,6 +1307,7 @@ def options_from_args(args: argparse.Namespace) -> MockOptions:
         delay_seconds=delay_seconds,
         silent_after=args.silent_after,
         silent_for=args.silent_for,
+        move=args.move,
     )
     options.validate()
     return options

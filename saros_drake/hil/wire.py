@@ -1,4 +1,4 @@
-"""Wire format version 1 between saros_drake and the EPOS 2.0 facility.
+"""Wire format version 2 between saros_drake and the EPOS 2.0 facility.
 
 saros_drake sends the simulated chaser's state to DLR's EPOS 2.0 facility
 (two KUKA robots, commanded at 250 Hz) as CHASER_STATE datagrams and receives
@@ -19,7 +19,7 @@ Header, 32 bytes, the same for every message type:
 | offset | type | unit | meaning |
 |---|---|---|---|
 | 0 | uint32 | - | magic 0x534F5253 (bytes b"SROS") |
-| 4 | uint16 | - | version = 1 |
+| 4 | uint16 | - | version = 2 |
 | 6 | uint16 | - | message type: 1 = CHASER_STATE, 2 = TARGET_STATE |
 | 8 | uint32 | - | sequence number (sender's, +1 per datagram, wraps at 2^32) |
 | 12 | uint32 | bytes | total datagram size (must equal the fixed size of the type) |
@@ -41,17 +41,32 @@ CHASER_STATE payload (type 1), total size 152 bytes:
 | 144 | uint32 | - | reserved, 0 |
 | 148 | uint32 | - | CRC-32 (zlib.crc32) of bytes [0, 148) |
 
-TARGET_STATE payload (type 2), total size 128 bytes:
+TARGET_STATE payload (type 2), total size 136 bytes:
 
 | offset | type | unit | meaning |
 |---|---|---|---|
 | 32 | float64[3] | m | target point p_FT in F |
-| 56 | uint32 | - | flags: bit 0 = measured chaser pose valid |
-| 60 | uint32 | - | reserved, 0 |
+| 56 | uint32 | - | flags: bit 0 = measured chaser pose valid, bit 1 = applied echo valid |
+| 60 | uint32 | - | newest chaser-state sequence the facility has applied (valid if bit 1) |
 | 64 | float64[3] | m | measured chaser position p_FS (valid if flag) |
 | 88 | float64[4] | - | measured chaser quaternion (w,x,y,z) (valid if flag) |
-| 120 | uint32 | - | reserved, 0 |
-| 124 | uint32 | - | CRC-32 of bytes [0, 124) |
+| 120 | float64 | s | facility's monotonic time that chaser state was applied (valid if bit 1) |
+| 128 | uint32 | - | reserved, 0 |
+| 132 | uint32 | - | CRC-32 of bytes [0, 132) |
+
+The *applied echo* (new in version 2) closes the loop's clock: the
+facility says which chaser state it is executing (the newest one it has
+started to command its robot to) and since when, on its own clock. With
+our send time T1 of that chaser state, the facility's applied time T2 and
+send time T3, and our time T4 of reading the target state, the round-trip
+delay is (T4 − T1) − (T3 − T2): what the chaser state took to reach the
+robot and the answer to come back, without the time the facility held it
+in between and without needing the two hosts' clocks to agree.
+
+Version 1 (until the applied echo): the same header and CHASER_STATE; its
+TARGET_STATE was 128 bytes, with bytes [60, 64) and [120, 124) reserved.
+A receiver accepts only the version it speaks (a version-1 facility is
+rejected at its first datagram, kind "version").
 
 Status word bits (``Status``): 1 POSITION_CLAMPED (a pose outside the
 facility workspace was clamped), 2 SPEED_CLAMPED, 4 ACCELERATION_CLAMPED,
@@ -71,7 +86,8 @@ Rules both ends follow:
   any of them set is rejected; trigger bytes are 0 or 1.
 * When TARGET_STATE flag bit 0 is clear, the measured pose fields carry no
   meaning; they must still be finite (send p = 0, q = (1, 0, 0, 0)), and only
-  a valid measured quaternion is checked for unit norm.
+  a valid measured quaternion is checked for unit norm. When flag bit 1 is
+  clear (nothing applied yet), the applied sequence and time are sent as 0.
 * ``unpack`` checks, in this order: length >= header, magic, version, message
   type, declared size == fixed size of the type == datagram length, CRC,
   field sanity (finite floats, unit quaternion, 0/1 bytes, zero reserved
@@ -101,10 +117,10 @@ from typing import NamedTuple
 import numpy as np
 
 MAGIC = 0x534F5253  # b"SROS" on the wire (little-endian)
-VERSION = 1
+VERSION = 2
 HEADER_SIZE = 32
 CHASER_STATE_SIZE = 152
-TARGET_STATE_SIZE = 128
+TARGET_STATE_SIZE = 136
 SEQUENCE_MODULUS = 2**32
 #: |‖q‖ − 1| allowed for a quaternion on the wire.
 QUATERNION_NORM_TOLERANCE = 1e-6
@@ -136,7 +152,8 @@ _STATUS_MASK = 0
 for _member in Status:
     _STATUS_MASK |= _member.value
 _TARGET_FLAG_POSE_VALID = 1
-_TARGET_FLAGS_MASK = _TARGET_FLAG_POSE_VALID
+_TARGET_FLAG_APPLIED_VALID = 2
+_TARGET_FLAGS_MASK = _TARGET_FLAG_POSE_VALID | _TARGET_FLAG_APPLIED_VALID
 
 
 # --------------------------------------------------------------------------
@@ -209,7 +226,7 @@ class Field(NamedTuple):
 
 HEADER_FIELDS = (
     Field(0, "I", "-", "magic", 'magic 0x534F5253 (bytes b"SROS")'),
-    Field(4, "H", "-", "version", "version = 1"),
+    Field(4, "H", "-", "version", "version = 2"),
     Field(6, "H", "-", "message_type", "message type: 1 = CHASER_STATE, 2 = TARGET_STATE"),
     Field(8, "I", "-", "sequence", "sequence number (sender's, +1 per datagram, wraps at 2^32)"),
     Field(12, "I", "bytes", "size", "total datagram size (must equal the fixed size of the type)"),
@@ -232,8 +249,20 @@ _CHASER_PAYLOAD = (
 
 _TARGET_PAYLOAD = (
     Field(32, "3d", "m", "p_FT", "target point p_FT in F"),
-    Field(56, "I", "-", "flags", "flags: bit 0 = measured chaser pose valid"),
-    Field(60, "I", "-", "reserved_60", "reserved, 0"),
+    Field(
+        56,
+        "I",
+        "-",
+        "flags",
+        "flags: bit 0 = measured chaser pose valid, bit 1 = applied echo valid",
+    ),
+    Field(
+        60,
+        "I",
+        "-",
+        "applied_sequence",
+        "newest chaser-state sequence the facility has applied (valid if bit 1)",
+    ),
     Field(64, "3d", "m", "measured_p_FS", "measured chaser position p_FS (valid if flag)"),
     Field(
         88,
@@ -242,8 +271,15 @@ _TARGET_PAYLOAD = (
         "measured_quaternion_FS",
         "measured chaser quaternion (w,x,y,z) (valid if flag)",
     ),
-    Field(120, "I", "-", "reserved_120", "reserved, 0"),
-    Field(124, "I", "-", "crc", "CRC-32 of bytes [0, 124)"),
+    Field(
+        120,
+        "d",
+        "s",
+        "applied_time",
+        "facility's monotonic time that chaser state was applied (valid if bit 1)",
+    ),
+    Field(128, "I", "-", "reserved_128", "reserved, 0"),
+    Field(132, "I", "-", "crc", "CRC-32 of bytes [0, 132)"),
 )
 
 #: The full layout of each message type, header rows first, in offset order.
@@ -371,6 +407,12 @@ class TargetState(_Message):
     measured_quaternion_FS: np.ndarray = field(  # (4,) (w, x, y, z)
         default_factory=lambda: np.array([1.0, 0.0, 0.0, 0.0])
     )
+    #: The applied echo (flags bit 1): the newest chaser-state sequence the
+    #: facility has applied, and when (s, the facility's clock, as
+    #: ``send_time``); 0 and 0.0 while ``applied_valid`` is False.
+    applied_valid: bool = False
+    applied_sequence: int = 0
+    applied_time: float = 0.0
 
     def __post_init__(self):
         for name, n in (("p_FT", 3), ("measured_p_FS", 3), ("measured_quaternion_FS", 4)):
@@ -483,13 +525,21 @@ def _target_values(m: TargetState) -> dict:
     q = _floats("measured_quaternion_FS", m.measured_quaternion_FS)
     if valid:
         _check_unit("measured_quaternion_FS", q)
+    applied = _flag("applied_valid", m.applied_valid)
+    applied_sequence = _uint32("applied_sequence", m.applied_sequence)
+    applied_time = _real("applied_time", m.applied_time)
+    if not applied:
+        _check_zero("applied_sequence", applied_sequence)
+        _check_zero("applied_time", applied_time)
     return {
         "p_FT": _floats("p_FT", m.p_FT),
-        "flags": _TARGET_FLAG_POSE_VALID if valid else 0,
-        "reserved_60": 0,
+        "flags": (_TARGET_FLAG_POSE_VALID if valid else 0)
+        | (_TARGET_FLAG_APPLIED_VALID if applied else 0),
+        "applied_sequence": applied_sequence,
         "measured_p_FS": _floats("measured_p_FS", m.measured_p_FS),
         "measured_quaternion_FS": q,
-        "reserved_120": 0,
+        "applied_time": applied_time,
+        "reserved_128": 0,
     }
 
 
@@ -579,10 +629,14 @@ def _chaser_from(v: dict) -> ChaserState:
 def _target_from(v: dict) -> TargetState:
     _check_bits("flags", v["flags"], _TARGET_FLAGS_MASK)
     valid = bool(v["flags"] & _TARGET_FLAG_POSE_VALID)
-    _check_zero("reserved_60", v["reserved_60"])
+    applied = bool(v["flags"] & _TARGET_FLAG_APPLIED_VALID)
+    if not applied:
+        _check_zero("applied_sequence", v["applied_sequence"])
     if valid:
         _check_unit("measured_quaternion_FS", v["measured_quaternion_FS"])
-    _check_zero("reserved_120", v["reserved_120"])
+    if not applied:
+        _check_zero("applied_time", v["applied_time"])
+    _check_zero("reserved_128", v["reserved_128"])
     return TargetState(
         sequence=v["sequence"],
         sim_time=v["sim_time"],
@@ -591,6 +645,9 @@ def _target_from(v: dict) -> TargetState:
         chaser_pose_valid=valid,
         measured_p_FS=v["measured_p_FS"],
         measured_quaternion_FS=v["measured_quaternion_FS"],
+        applied_valid=applied,
+        applied_sequence=v["applied_sequence"],
+        applied_time=v["applied_time"],
     )
 
 

@@ -223,7 +223,7 @@ def _garbage() -> list[tuple[bytes, str]]:
     """Datagrams that must be rejected, with the kind each must be rejected as."""
     valid = bytearray(pack(_chaser(7, P0, Q0)))
     version = bytearray(valid)
-    version[4] = 2
+    version[4] = 1  # wire version 1 (this end speaks 2)
     message_type = bytearray(valid)
     message_type[6] = 7
     crc = bytearray(valid)
@@ -481,6 +481,80 @@ def test_target_states_carry_the_emulated_robot_pose(main_run):
     assert np.array_equal(poses[-1].measured_quaternion_FS, Q1)
     # sim_time echoes the command being tracked: the last one, 0.1 s after it was sent.
     assert poses[-1].sim_time == main_run["sequences"][-1] / 250.0
+
+
+def test_a_wrong_wire_version_is_said_at_once_in_one_line(main_run):
+    lines = [line for line in main_run["stderr"].splitlines() if "wire version" in line]
+    assert len(lines) == 1, lines
+    assert "version 1, expected 2" in lines[0] and "update the other end" in lines[0]
+    assert int(main_run["stats"]["rejected_version"]) == 1
+
+
+def test_target_states_echo_the_applied_chaser_state(main_run):
+    """Wire version 2: each target state names the chaser state the robot
+    tracks (the newest of the stream) and when it became active: its
+    arrival plus the latency, rounded up to the robot's 1/1024 s grid."""
+    messages = [m for _, m, _ in main_run["targets"]]
+    arrived = {
+        int(row["sequence"]): float(row["receive_time"])
+        for row in main_run["log"]
+        if row["result"] == "accepted" and row["sequence_event"] in ("first", "next", "gap")
+    }
+    echoed = [m for m in messages if m.applied_valid]
+    assert len(echoed) > 0.8 * len(messages)
+    assert all(m.applied_valid == m.chaser_pose_valid for m in messages)
+    for m in messages:
+        if not m.applied_valid:
+            assert (m.applied_sequence, m.applied_time) == (0, 0.0)
+    previous = -1
+    for m in echoed:
+        assert m.applied_sequence in arrived
+        due = arrived[m.applied_sequence] + LATENCY
+        assert due - 1e-9 <= m.applied_time <= due + STEP + 1e-9
+        assert m.applied_time <= m.send_time  # applied before it was said
+        assert m.applied_sequence >= previous  # the newest, never an older one
+        previous = m.applied_sequence
+    assert echoed[-1].applied_sequence == main_run["sequences"][-1]
+
+
+def test_move_moves_the_target_from_the_first_chaser_state(tmp_path):
+    after, velocity, duration = 0.05, (0.0, 0.5, -0.25), 0.1
+    options = MockOptions(
+        listen=(LOCALHOST, 0),
+        rate=FAULT_RATE,
+        target=TARGET,
+        move=(after, velocity, duration),
+        log=None,
+        quiet=True,
+    )
+    server, client = _udp_socket(), _udp_socket()
+    stop, thread, result = _run_in_thread(options, server)
+    received: list = []
+    try:
+        time.sleep(0.05)  # the motion's clock starts with the first chaser state, not here
+        client.sendto(pack(_chaser(0, P0, Q0)), server.getsockname())
+        _receive(client, time.monotonic() + 0.3, received)
+    finally:
+        stop.set()
+        thread.join(timeout=EXIT_TIMEOUT)
+        client.close()
+        server.close()
+    stats = result["stats"]
+    first = stats.first_chaser_time
+    assert first is not None and first - stats.start_time >= 0.05
+    messages = [m for _, m, _ in _decode(received)]
+    assert len(messages) >= 40
+    for m in messages:
+        # Sampled at the tick's scheduled time (sent just after it).
+        n = math.floor((m.send_time - stats.start_time) * FAULT_RATE)
+        moved = min(max(stats.start_time + n / FAULT_RATE - first - after, 0.0), duration)
+        np.testing.assert_allclose(m.p_FT, np.add(TARGET, np.multiply(moved, velocity)), atol=1e-12)
+    assert messages[0].p_FT.tolist() == list(TARGET)
+    np.testing.assert_allclose(
+        messages[-1].p_FT, np.add(TARGET, np.multiply(duration, velocity)), atol=1e-12
+    )
+    with pytest.raises(ValueError, match="--move"):
+        MockOptions(move=(0.0, (0.0, 0.0, 0.0), 0.0)).validate()
 
 
 # --------------------------------------------------------------------------

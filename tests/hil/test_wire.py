@@ -1,4 +1,4 @@
-"""Wire format version 1 (saros_drake.hil.wire): layout, round trips, rejections."""
+"""Wire format version 2 (saros_drake.hil.wire): layout, round trips, rejections."""
 
 import math
 import re
@@ -51,13 +51,16 @@ SPEC = {
     ],
     TARGET: [
         (0, "I"), (4, "H"), (6, "H"), (8, "I"), (12, "I"), (16, "d"), (24, "d"),
-        (32, "3d"), (56, "I"), (60, "I"), (64, "3d"), (88, "4d"), (120, "I"), (124, "I"),
+        (32, "3d"), (56, "I"), (60, "I"), (64, "3d"), (88, "4d"), (120, "d"), (128, "I"),
+        (132, "I"),
     ],
 }  # fmt: skip
 TYPE_NAMES = {"B": "uint8", "H": "uint16", "I": "uint32", "d": "float64"}
 FLOAT_ARRAYS = {
     CHASER: ["sim_time", "send_time", "p_FS", "quaternion_FS", "attitude_angles", "w_FS_S"],
-    TARGET: ["sim_time", "send_time", "p_FT", "measured_p_FS", "measured_quaternion_FS"],
+    TARGET: [
+        "sim_time", "send_time", "p_FT", "measured_p_FS", "measured_quaternion_FS", "applied_time"
+    ],
 }
 
 
@@ -113,6 +116,7 @@ def random_chaser(rng) -> ChaserState:
 
 def random_target(rng) -> TargetState:
     valid = bool(rng.integers(2))
+    applied = bool(rng.integers(2))
     return TargetState(
         sequence=int(rng.integers(0, 2**32)),
         sim_time=float(random_float(rng, 1)[0]),
@@ -121,6 +125,9 @@ def random_target(rng) -> TargetState:
         chaser_pose_valid=valid,
         measured_p_FS=random_float(rng, 3) if valid else np.zeros(3),
         measured_quaternion_FS=random_quaternion(rng) if valid else [1.0, 0.0, 0.0, 0.0],
+        applied_valid=applied,
+        applied_sequence=int(rng.integers(0, 2**32)) if applied else 0,
+        applied_time=float(rng.uniform(0, 1e6)) if applied else 0.0,
     )
 
 
@@ -150,6 +157,9 @@ def target_example() -> TargetState:
         chaser_pose_valid=True,
         measured_p_FS=[-1.5, 2.25, -3.125],
         measured_quaternion_FS=[0.0, 0.6, 0.0, 0.8],
+        applied_valid=True,
+        applied_sequence=0x01020304,
+        applied_time=4321.375,
     )
 
 
@@ -163,9 +173,9 @@ EXAMPLES = {CHASER: chaser_example, TARGET: target_example}
 def test_constants():
     assert struct.pack("<I", MAGIC) == b"SROS"
     assert MAGIC == 0x534F5253
-    assert VERSION == 1
+    assert VERSION == 2
     assert HEADER_SIZE == 32
-    assert (CHASER_STATE_SIZE, TARGET_STATE_SIZE) == (152, 128)
+    assert (CHASER_STATE_SIZE, TARGET_STATE_SIZE) == (152, 136)
     assert (int(CHASER), int(TARGET)) == (1, 2)
     assert [int(s) for s in Status] == [1, 2, 4, 8, 16, 32, 64, 128]
     assert [s.name for s in Status] == [
@@ -242,7 +252,7 @@ def test_docstring_tables_are_fields():
     assert target == documented(FIELDS[TARGET][7:])
     # Every table row in the docstring is one of those (no stray, stale row).
     all_rows = [line for line in doc.splitlines() if row.match(line)]
-    assert len(all_rows) == len(header) + len(chaser) + len(target) == 7 + 10 + 7
+    assert len(all_rows) == len(header) + len(chaser) + len(target) == 7 + 10 + 8
 
 
 @pytest.mark.parametrize("message_type", [CHASER, TARGET])
@@ -253,7 +263,7 @@ def test_every_documented_field_is_at_its_offset(message_type):
     crc_offset = SIZE[message_type] - 4
     expected = {
         "magic": (MAGIC,),
-        "version": (1,),
+        "version": (2,),
         "message_type": (int(message_type),),
         "size": (SIZE[message_type],),
         "crc": (zlib.crc32(datagram[:crc_offset]),),
@@ -279,18 +289,19 @@ def test_every_documented_field_is_at_its_offset(message_type):
             sim_time=(7.75,),
             send_time=(4321.5,),
             p_FT=(10.5, -20.25, 30.125),
-            flags=(1,),
-            reserved_60=(0,),
+            flags=(3,),
+            applied_sequence=(0x01020304,),
             measured_p_FS=(-1.5, 2.25, -3.125),
             measured_quaternion_FS=(0.0, 0.6, 0.0, 0.8),
-            reserved_120=(0,),
+            applied_time=(4321.375,),
+            reserved_128=(0,),
         )
     assert set(expected) == {f.name for f in FIELDS[message_type]}
     for f in FIELDS[message_type]:
         assert struct.unpack_from("<" + f.format, datagram, f.offset) == expected[f.name], f.name
     # The header, read with the layout written out by hand.
     assert datagram[:4] == b"SROS"
-    assert datagram[4:6] == b"\x01\x00"
+    assert datagram[4:6] == b"\x02\x00"
     assert datagram[6:8] == bytes([int(message_type), 0])
     assert int.from_bytes(datagram[12:16], "little") == SIZE[message_type]
 
@@ -425,7 +436,7 @@ def test_pack_refuses_non_finite_in_every_float(message_type, bad):
             assert info.value.field == element
             assert element in str(info.value) and repr(bad) in str(info.value)
             refused += 1
-    assert refused == {CHASER: 15, TARGET: 12}[message_type]
+    assert refused == {CHASER: 15, TARGET: 13}[message_type]
 
 
 def test_pack_refuses_a_quaternion_that_is_not_unit():
@@ -503,7 +514,7 @@ def test_rejects_wrong_magic_version_and_type(message_type):
         error = rejection(put(good, 0, "I", magic))
         assert isinstance(error, MagicError) and error.kind == "magic"
         assert f"0x{magic:08X}" in str(error) and "0x534F5253" in str(error)
-    for version in [0, 2, 256, 0xFFFF]:
+    for version in [0, 1, 3, 256, 0xFFFF]:
         error = rejection(put(good, 4, "H", version))
         assert isinstance(error, VersionError) and error.kind == "version"
         assert f"version {version}" in str(error)
@@ -605,7 +616,7 @@ def test_unpack_rejects_non_finite_with_a_correct_crc(message_type):
                 assert isinstance(error, NonFiniteError) and error.kind == "non_finite"
                 assert error.field == element and element in str(error)
                 rejected += 1
-    assert rejected == {CHASER: 15, TARGET: 12}[message_type] * 5
+    assert rejected == {CHASER: 15, TARGET: 13}[message_type] * 5
 
 
 def test_unpack_rejects_bad_fields_with_a_correct_crc():
@@ -620,11 +631,12 @@ def test_unpack_rejects_bad_fields_with_a_correct_crc():
         (put(chaser, 140, "I", 0x100), "status"),
         (put(chaser, 140, "I", 0x80000000), "status"),
         (put(chaser, 144, "I", 7), "reserved_144"),
-        (put(target, 56, "I", 2), "flags"),
+        (put(target, 56, "I", 4), "flags"),
         (put(target, 56, "I", 0x80000001), "flags"),
-        (put(target, 60, "I", 1), "reserved_60"),
+        (put(put(target, 56, "I", 1), 60, "I", 1), "applied_sequence"),
         (put(target, 88, "d", 1.0), "measured_quaternion_FS"),
-        (put(target, 120, "I", 1), "reserved_120"),
+        (put(put(target, 56, "I", 1), 60, "I", 0), "applied_time"),
+        (put(target, 128, "I", 1), "reserved_128"),
     ]
     for datagram, name in cases:
         error = rejection(datagram)
