@@ -10,15 +10,29 @@ Error classification, as Appendix A defines it, applied to a simulated run:
 * MINOR: the test could be completed and the error has no influence on the
   rest of the test. Here: every criterion passed but the log shows an
   anomaly worth a look (an actuator or joint torque at its limit).
+
+A run that stopped early (interrupted, aborted, or on an error) is FATAL;
+its criteria whose window it did not reach are "not evaluated", neither
+passed nor failed. As a test record, the protocol also states every value
+with its unit, the software that ran (saros_drake, drake, Python, the git
+commit when run from a checkout) and, as an appendix, the whole config.
 """
 
+import importlib.metadata
+import math
+import platform
+import re
+import subprocess
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+from pydrake.common.yaml import yaml_dump_typed
 
+from saros_drake.outputs.log_files import LOG_COLUMNS
 from saros_drake.scenarios import MOMENTUM_FLOOR, RUCKIG_LIMIT_RATIOS
 
+PROTOCOL_FILE = "protocol.md"
 FATAL, SEVERE, MINOR = "FATAL", "SEVERE", "MINOR"
 _CLASSIFICATION_TEXT = {
     FATAL: "FATAL, test could not be completed.",
@@ -56,12 +70,13 @@ def findings(result) -> list[Finding]:
     if bad:
         found.append(Finding(FATAL, f"non-finite values in the log: {', '.join(bad)}"))
     for criterion in result.criteria:
-        if not criterion.passed:
+        if criterion.evaluated and not criterion.passed:
             found.append(
                 Finding(
                     SEVERE,
-                    f"criterion '{criterion.name}' failed: measured {criterion.measured:.6g}, "
-                    f"required {criterion.comparison} {criterion.threshold:.6g}",
+                    f"criterion '{criterion.name}' failed: measured "
+                    f"{quantity(criterion.measured, criterion)}, required "
+                    f"{criterion.comparison} {quantity(criterion.threshold, criterion)}",
                 )
             )
     limits = (
@@ -86,6 +101,44 @@ def _check(box: bool) -> str:
     return "[x]" if box else "[ ]"
 
 
+#: The unit suffixes of the log's CSV columns (``log_files``), the longest
+#: first where one ends another, and the unit each names.
+_COLUMN_UNITS = (
+    ("rad_per_s2", "rad/s²"),
+    ("rad_per_s", "rad/s"),
+    ("rad", "rad"),
+    ("Nms", "N·m·s"),
+    ("Nm", "N·m"),
+    ("N", "N"),
+    ("kgm2", "kg·m²"),
+    ("m", "m"),
+    ("s", "s"),
+)
+
+
+def signal_unit(signal: str) -> str:
+    """The unit of a logged signal, as its CSV columns name it ("" for a
+    dimensionless one; a limit ratio's unit is its limit, ``ratio``)."""
+    column = LOG_COLUMNS[signal][0]
+    if column.endswith("_ratio"):
+        return "ratio"
+    return next((unit for suffix, unit in _COLUMN_UNITS if column.endswith(f"_{suffix}")), "")
+
+
+def quantity(value: float, criterion) -> str:
+    """A criterion's threshold or measured value with its unit: the
+    signal's, also in degrees for an angle (and its rates); overshoot as a
+    fraction of the step."""
+    if criterion.metric == "overshoot":
+        return f"{value:.6g} ({value * 100:.3g} % of the step)"
+    unit = signal_unit(criterion.signal)
+    if unit.startswith("rad"):
+        return f"{value:.6g} {unit} ({math.degrees(value):.6g}{unit.replace('rad', '°', 1)})"
+    if unit == "ratio":
+        return f"{value:.6g} × the limit"
+    return f"{value:.6g} {unit or '(dimensionless)'}"
+
+
 def measured_text(criterion) -> str:
     """A criterion's measured value as the protocol states it. ruckig's
     reference runs at its own limits by construction, so for it the ratio
@@ -93,7 +146,7 @@ def measured_text(criterion) -> str:
     criteria of its own)."""
     limit = RUCKIG_LIMIT_RATIOS.get(criterion.signal)
     if limit is None or not criterion.passed:
-        return f"{criterion.measured:.6g}"
+        return quantity(criterion.measured, criterion)
     # 0.9995 and above shows as 1.000.
     where = "at its limit, by construction" if criterion.measured >= 0.9995 else "below its limit"
     return f"ruckig reference {limit} ratio {criterion.measured:.3f} ({where})"
@@ -115,13 +168,96 @@ def physics_lines(log) -> list[str]:
     ]
 
 
+def run_line(result) -> str:
+    """How far the run got, in how much wall time, at what real-time factor
+    (of what was simulated, not of the scenario's duration)."""
+    duration = result.config.scenario.duration
+    speed = (
+        f"{result.sim_time:g} s simulated in {result.wall_time:.2f} s of wall time "
+        f"({result.realtime_factor:.3g}× real time)"
+    )
+    if not result.stopped:
+        return f"**Run:** COMPLETED, {speed}."
+    return (
+        f"**Run:** {result.stopped} at t = {result.sim_time:g} s of {duration:g} s, {speed}. "
+        f"Criteria whose window ends after t = {result.sim_time:g} s are not evaluated."
+    )
+
+
+def software_rows() -> list[tuple[str, str]]:
+    """What ran: saros_drake, drake and Python, and the git commit when the
+    package runs from a checkout."""
+    rows = [
+        ("saros_drake", _version("saros_drake")),
+        ("drake", _version("drake")),
+        ("Python", f"{platform.python_version()} ({platform.python_implementation()})"),
+    ]
+    commit = _git_commit()
+    if commit:
+        rows.append(("git commit", commit))
+    return rows
+
+
+def _version(distribution: str) -> str:
+    try:
+        return importlib.metadata.version(distribution)
+    except importlib.metadata.PackageNotFoundError:
+        return "unknown (no package metadata)"
+
+
+def _git_commit() -> str:
+    """HEAD of the checkout the package runs from, and whether its tracked
+    files differ from it; "" when it does not run from one (or git is
+    missing or slow)."""
+    package = Path(__file__).resolve().parents[1]
+
+    def git(*args: str) -> str:
+        return subprocess.run(
+            ["git", "-C", str(package), *args],
+            capture_output=True,
+            text=True,
+            timeout=2.0,
+            check=True,
+        ).stdout.strip()
+
+    try:
+        # Tracked, not merely inside a checkout: a venv in one is not it.
+        git("ls-files", "--error-unmatch", "__init__.py")
+        commit = git("rev-parse", "HEAD")
+        changed = git("status", "--porcelain", "--untracked-files=no")
+    except (OSError, subprocess.SubprocessError):
+        return ""
+    return commit + (" (with uncommitted changes)" if changed else "")
+
+
+def _criterion_row(criterion, result) -> str:
+    threshold = f"{criterion.comparison} {quantity(criterion.threshold, criterion)}"
+    if not criterion.evaluated:
+        end = result.config.scenario.duration if criterion.end is None else criterion.end
+        measured = f"not reached: the window ends at t = {end:g} s"
+        verdict = "not evaluated"
+    else:
+        measured = measured_text(criterion)
+        verdict = "pass" if criterion.passed else "**FAIL**"
+    return (
+        f"| {criterion.name} | {criterion.signal} | {criterion.metric} | {threshold} "
+        f"| {measured} | {verdict} |"
+    )
+
+
+def _fenced(text: str, language: str) -> str:
+    # Longer than any run of backticks inside, so a description cannot end it.
+    fence = "`" * max(3, 1 + max((len(run) for run in re.findall("`+", text)), default=0))
+    return f"{fence}{language}\n{text.rstrip()}\n{fence}"
+
+
 def protocol_markdown(result, files: dict[str, str], extras: ProtocolExtras | None = None) -> str:
     """The filled-in protocol as Markdown.
 
     Args:
         result: the ScenarioResult.
         files: what the run wrote, label -> relative path; ``log`` names the
-            log file, every ``*.png`` is linked as a figure.
+            log file; every one is listed and linked.
         extras: extra sections, remarks.
     """
     extras = extras or ProtocolExtras()
@@ -142,6 +278,8 @@ def protocol_markdown(result, files: dict[str, str], extras: ProtocolExtras | No
         "",
         f"**Trajectory ID:** {scenario.name}",
         "",
+        run_line(result),
+        "",
         f"**Date:** {date}  **Test Start Time:** {result.started_at.strftime('%H:%M:%S')}  "
         f"**Test End Time:** {result.finished_at.strftime('%H:%M:%S')} "
         f"({result.started_at.strftime('%Z') or 'local time'})",
@@ -155,9 +293,6 @@ def protocol_markdown(result, files: dict[str, str], extras: ProtocolExtras | No
         if event.note:
             lines.append(f"- t = {event.time:g} s: {event.note}")
     lines += [
-        "",
-        f"Simulated {scenario.duration:g} s in {result.wall_time:.2f} s of wall time "
-        f"({scenario.duration / max(result.wall_time, 1e-9):.0f}× real time).",
         "",
         f"**Log Filename:** {files.get('log', 'log.csv')}",
         "",
@@ -175,20 +310,25 @@ def protocol_markdown(result, files: dict[str, str], extras: ProtocolExtras | No
         "",
         "| criterion | signal | metric | threshold | measured | result |",
         "|---|---|---|---|---|---|",
+        *(_criterion_row(c, result) for c in result.criteria),
+        "",
+        "## Physics checks",
+        "",
+        *physics_lines(result.log),
     ]
-    for c in result.criteria:
-        lines.append(
-            f"| {c.name} | {c.signal} | {c.metric} | {c.comparison} {c.threshold:.6g} "
-            f"| {measured_text(c)} | {'pass' if c.passed else '**FAIL**'} |"
-        )
-    lines += ["", "## Physics checks", "", *physics_lines(result.log)]
     for title, body in extras.sections.items():
         lines += ["", f"## {title}", "", body]
-    figures = [(label, path) for label, path in files.items() if str(path).endswith(".png")]
-    if figures:
-        lines += ["", "## Figures", ""]
-        lines += [f"- [{label}]({path})" for label, path in figures]
+    lines += ["", "## Files", ""]
+    lines += [f"- {label}: [{path}]({path})" for label, path in files.items()]
+    if len(result.log["time"]) < 2:
+        lines.append("- no figures: the log holds one sample, they need two")
     lines += [
+        "",
+        "## Software",
+        "",
+        "| software | version |",
+        "|---|---|",
+        *(f"| {name} | {version} |" for name, version in software_rows()),
         "",
         f"**Remarks:** {extras.remarks or '-'}",
         "",
@@ -200,6 +340,12 @@ def protocol_markdown(result, files: dict[str, str], extras: ProtocolExtras | No
         "| Sign: | Sign: |",
         f"| Date: {date} | Date: {date} |",
         "",
+        "## Appendix: the configuration that ran",
+        "",
+        "Every field, resolved; saved as a file, it runs again with `saros run FILE.yaml`.",
+        "",
+        _fenced(yaml_dump_typed(result.config), "yaml"),
+        "",
     ]
     return "\n".join(lines)
 
@@ -208,6 +354,6 @@ def write_protocol(
     result, out_dir: Path, files: dict[str, str], extras: ProtocolExtras | None = None
 ) -> Path:
     """Writes ``protocol.md`` into ``out_dir``; returns its path."""
-    path = Path(out_dir) / "protocol.md"
+    path = Path(out_dir) / PROTOCOL_FILE
     path.write_text(protocol_markdown(result, files, extras))
     return path

@@ -1,38 +1,163 @@
-"""Everything a run leaves in its directory, from a ScenarioResult only.
+"""A run's folder, and everything a run leaves in it, from a ScenarioResult only.
 
-``write_run_files(result, out_dir)`` writes:
+``create_run_dir`` makes the folder before the run starts: a new one (or,
+with ``force``, one whose earlier run's files it removes), checked to be
+writable, so that no simulated time is spent on a run whose files cannot
+be written. ``write_run_files(result, out_dir)`` then writes:
 
 * ``log.csv``, ``log.npz``: every logged signal (columns: ``log_files``);
 * one PNG per figure kind of the report's chapter 3 (``figures``), and
   ``attitude_error_comparison.png`` when the scenario names another in
   ``scenario.compare_with`` (which is then run for as long as this one);
 * ``replay.html``: an offline Meshcat replay of the run (``replay``);
-* ``protocol.md``: the Appendix A test protocol, filled in (``protocol``).
+* ``protocol.md``: the Appendix A test protocol, filled in (``protocol``),
+  last, listing every file written.
+
+Each file is written under a temporary name in a hidden folder inside
+``out_dir`` and renamed into place once complete, so a file that is there
+is whole, and a folder with ``protocol.md`` holds every file it lists.
 """
 
 import datetime
+import os
+import shutil
+import tempfile
+from collections.abc import Callable
 from pathlib import Path
 
 from saros_drake.outputs.log_files import write_log
-from saros_drake.outputs.protocol import ProtocolExtras, write_protocol
+from saros_drake.outputs.protocol import PROTOCOL_FILE, ProtocolExtras, write_protocol
 from saros_drake.scenarios import run_scenario
 
+REPLAY_FILE = "replay.html"
+#: The names a run writes besides its figures (``saros hil`` adds timing.csv).
+RUN_FILE_NAMES = ("log.csv", "log.npz", REPLAY_FILE, PROTOCOL_FILE, "timing.csv")
+#: The figures' formats that ``--force`` recognises as a run's.
+_FIGURE_SUFFIXES = (".png", ".svg", ".pdf")
+#: The hidden folder a run's files are written in before they are renamed.
+_STAGING_PREFIX = ".saros-writing-"
 
-def default_run_dir(scenario_name: str, root: Path = Path("runs")) -> Path:
-    """``runs/<scenario>-<YYYYmmdd-HHMMSS>``; a suffix keeps it unique."""
+
+class RunDirError(ValueError):
+    """Why a folder cannot take a run's files: one line, without the path
+    (the caller names it, as ``--out`` for instance)."""
+
+
+def create_run_dir(
+    out: Path | None, scenario_name: str, *, force: bool = False, root: Path = Path("runs")
+) -> Path:
+    """Creates the folder a run will write into and checks that it can.
+
+    Args:
+        out: the folder; None: a new ``root/<scenario>-<YYYYmmdd-HHMMSS>``
+            (a suffix keeps it unique).
+        force: ``out`` may hold an earlier run: its files are removed.
+
+    Returns:
+        the folder, existing, empty and writable.
+
+    Raises:
+        RunDirError: ``out`` is not a folder; holds anything (without
+            ``force``) or anything a run does not write (with it, and then
+            nothing is removed); cannot be created or written into.
+    """
+    if out is None:
+        return _checked_writable(_new_default_dir(scenario_name, root), created=True)
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise RunDirError("is a file, not a folder")
+    if not out.is_dir():
+        try:
+            out.mkdir(parents=True)
+        except OSError as error:
+            raise RunDirError(f"cannot create it ({error.strerror or error})") from None
+        return _checked_writable(out, created=True)
+    try:
+        entries = sorted(entry.name for entry in out.iterdir())
+    except OSError as error:
+        raise RunDirError(f"cannot read it ({error.strerror or error})") from None
+    if entries and not force:
+        raise RunDirError(
+            f"exists and holds {len(entries)} entries (an earlier run?): name a new folder, "
+            "or add --force to replace the run in it"
+        )
+    foreign = [name for name in entries if not _is_run_file(name)]
+    if foreign:
+        raise RunDirError(
+            f"holds {foreign[0]!r}, which no run writes: --force only replaces a run's own "
+            "files (nothing removed)"
+        )
+    _checked_writable(out, created=False)
+    for name in entries:
+        path = out / name
+        try:
+            if path.is_dir() and not path.is_symlink():
+                shutil.rmtree(path)
+            else:
+                path.unlink()
+        except OSError as error:
+            raise RunDirError(f"cannot remove {name!r} ({error.strerror or error})") from None
+    return out
+
+
+def _new_default_dir(scenario_name: str, root: Path) -> Path:
     stamp = datetime.datetime.now().strftime("%Y%m%d-%H%M%S")
-    candidate = root / f"{scenario_name}-{stamp}"
-    suffix = 1
-    while candidate.exists():
-        suffix += 1
-        candidate = root / f"{scenario_name}-{stamp}-{suffix}"
-    return candidate
+    candidate, suffix = root / f"{scenario_name}-{stamp}", 1
+    while True:
+        try:
+            # mkdir, not exists(): two runs started in the same second get
+            # a folder each.
+            candidate.mkdir(parents=True)
+            return candidate
+        except FileExistsError:
+            suffix += 1
+            candidate = root / f"{scenario_name}-{stamp}-{suffix}"
+        except OSError as error:
+            raise RunDirError(
+                f"cannot create {str(candidate)!r} ({error.strerror or error})"
+            ) from None
+
+
+def _checked_writable(path: Path, *, created: bool) -> Path:
+    # Writing is the only test that holds for root, read-only mounts and
+    # /proc alike (os.access answers for permission bits only).
+    try:
+        handle, probe = tempfile.mkstemp(prefix=_STAGING_PREFIX, dir=path)
+        os.close(handle)
+        os.unlink(probe)
+    except OSError as error:
+        if created:
+            path.rmdir()
+        raise RunDirError(f"cannot write into it ({error.strerror or error})") from None
+    return path
+
+
+def _is_run_file(name: str) -> bool:
+    from saros_drake.outputs.figures import COMPARISON_FILE, FIGURE_FILES
+
+    stem, suffix = os.path.splitext(name)
+    figures = {Path(file_name).stem for file_name in (*FIGURE_FILES.values(), COMPARISON_FILE)}
+    return (
+        name in RUN_FILE_NAMES
+        or name.startswith(_STAGING_PREFIX)
+        or (stem in figures and suffix in _FIGURE_SUFFIXES)
+    )
 
 
 def write_run_files(
-    result, out_dir: Path, *, replay: bool = True, extras: ProtocolExtras | None = None
+    result,
+    out_dir: Path,
+    *,
+    replay: bool = True,
+    extras: ProtocolExtras | None = None,
+    more_files: dict[str, Callable[[Path], Path]] | None = None,
 ) -> dict[str, Path]:
     """Writes the run's files into ``out_dir`` (created if missing).
+
+    Args:
+        more_files: files beyond the result's, label -> a function that writes
+            one into the folder it is given and returns its path (``saros
+            hil``'s timing.csv).
 
     Returns:
         label -> path of every file written, the protocol last.
@@ -42,17 +167,34 @@ def write_run_files(
 
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    csv_path, npz_path = write_log(result.log, out_dir)
-    files: dict[str, Path] = {"log": csv_path, "log_npz": npz_path}
-    files.update(write_figures(result, out_dir))
-    if result.config.scenario.compare_with:
-        files["attitude_error_comparison"] = write_comparison(result, out_dir)
-    if replay:
-        from saros_drake.outputs.replay import write_replay
+    staging = Path(tempfile.mkdtemp(prefix=_STAGING_PREFIX, dir=out_dir))
+    files: dict[str, Path] = {}
 
-        files["replay"] = write_replay(result, out_dir / "replay.html")
-    relative = {label: path.relative_to(out_dir).as_posix() for label, path in files.items()}
-    files["protocol"] = write_protocol(result, out_dir, relative, extras)
+    def place(label: str, path: Path) -> None:
+        files[label] = out_dir / path.name
+        os.replace(path, files[label])
+
+    try:
+        csv_path, npz_path = write_log(result.log, staging)
+        place("log", csv_path)
+        place("log_npz", npz_path)
+        # The figures need two samples: a run stopped within its first log
+        # period has one, and its protocol says there are no figures.
+        if len(result.log["time"]) >= 2:
+            for label, path in write_figures(result, staging).items():
+                place(label, path)
+            if result.config.scenario.compare_with:
+                place("attitude_error_comparison", write_comparison(result, staging))
+        if replay:
+            from saros_drake.outputs.replay import write_replay
+
+            place("replay", write_replay(result, staging / REPLAY_FILE))
+        for label, write in (more_files or {}).items():
+            place(label, write(staging))
+        relative = {label: path.name for label, path in files.items()}
+        place("protocol", write_protocol(result, staging, relative, extras))
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)
     return files
 
 
@@ -66,7 +208,7 @@ def write_comparison(result, out_dir: Path) -> Path:
     from saros_drake.outputs.figures import write_attitude_error_comparison
 
     scenario = result.config.scenario
-    other = run_scenario(scenario.compare_with, duration=scenario.duration)
+    other = run_scenario(scenario.compare_with, duration=result.sim_time)
     return write_attitude_error_comparison(
         result.log, scenario.name, other.log, other.config.scenario.name, Path(out_dir)
     )
