@@ -1,14 +1,20 @@
 """The ``saros`` command line: argument parsing and exit codes, nothing else.
 
-Exit codes: 0 every criterion passed; 1 a criterion failed (or the run
-stopped early); 2 bad input (unknown scenario, bad file, bad option), with a
-one-line message naming what is wrong.
+Exit codes (:data:`EXIT_CODES`): 0 every criterion passed; 1 a criterion
+failed or the simulation stopped on an error; 2 bad input (unknown
+scenario, bad file, bad option, an ``--out`` that cannot take the run),
+with a one-line message naming what is wrong, before anything runs; 3 the
+run was aborted by its own policy (``saros hil``'s deadline misses); 130
+and 143: stopped by SIGINT and SIGTERM (128 + the signal's number, as a
+shell reports it), the run's files written up to where it stopped.
 """
 
 import argparse
+import contextlib
 import functools
 import math
 import os
+import signal
 import sys
 import time
 from pathlib import Path
@@ -16,6 +22,16 @@ from pathlib import Path
 EXIT_OK = 0
 EXIT_CRITERIA_FAILED = 1
 EXIT_BAD_INPUT = 2
+EXIT_ABORTED = 3
+#: A command stopped by a signal exits with this plus the signal's number.
+EXIT_SIGNAL_BASE = 128
+EXIT_CODES = (
+    "Exit codes: 0 every criterion passed; 1 a criterion failed or the simulation stopped "
+    "on an error; 2 bad input (nothing run, no folder made); 3 the run was aborted "
+    "(saros hil: deadline misses); 130 stopped by SIGINT (Ctrl-C), 143 by SIGTERM: the run "
+    "stops after its current simulated second and still writes its files, marked "
+    "INTERRUPTED (a second signal stops at once)."
+)
 
 DEFAULT_SCENARIO = "simulation5"
 
@@ -40,7 +56,7 @@ class ProgressBar:
         self._delay = delay
         self._width = width
         self._start = time.monotonic()
-        self._shown = False
+        self._line_open = False  # a bar drawn, its line not ended
 
     def __call__(self, sim_time: float, duration: float) -> None:
         if not self._enabled:
@@ -48,17 +64,97 @@ class ProgressBar:
         elapsed = time.monotonic() - self._start
         if elapsed < self._delay and sim_time < duration:
             return
-        if not self._shown and sim_time >= duration:
+        if not self._line_open and sim_time >= duration:
             return  # finished before the delay: stay quiet
         filled = int(self._width * sim_time / duration)
         bar = "#" * filled + "." * (self._width - filled)
         self._stream.write(
             f"\r[{bar}] {sim_time:7.1f} / {duration:g} s simulated, {elapsed:5.1f} s"
         )
-        self._shown = True
+        self._line_open = sim_time < duration
         if sim_time >= duration:
             self._stream.write("\n")
         self._stream.flush()
+
+    def close(self) -> None:
+        """Ends the bar's line if a run stopped before its end left it open."""
+        if self._line_open:
+            self._stream.write("\n")
+            self._stream.flush()
+            self._line_open = False
+
+
+class Interruption:
+    """SIGINT and SIGTERM while a command runs, from ``with`` to its end.
+
+    The first signal is only recorded (a handler does nothing else): the
+    run polls :meth:`reason` after every simulated second, stops there and
+    still writes its files. A second one raises KeyboardInterrupt, to stop
+    at once. The handlers that were there before are restored at the end.
+    """
+
+    SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+    def __init__(self):
+        self.signum: int | None = None
+        self._previous = {}
+
+    def __enter__(self) -> "Interruption":
+        for signum in self.SIGNALS:
+            self._previous[signum] = signal.signal(signum, self._record)
+        return self
+
+    def __exit__(self, *exc_info) -> None:
+        for signum, handler in self._previous.items():
+            signal.signal(signum, handler)
+
+    def _record(self, signum, frame) -> None:
+        if self.signum is not None:
+            raise KeyboardInterrupt
+        self.signum = signum
+
+    def reason(self) -> str:
+        """The signal's name ("SIGINT"), or "" while none came."""
+        return signal.Signals(self.signum).name if self.signum is not None else ""
+
+    @property
+    def exit_code(self) -> int:
+        return EXIT_SIGNAL_BASE + self.signum
+
+
+def _stopped_by_signals(handler):
+    """A command that SIGINT and SIGTERM stop cleanly: ``handler(args,
+    interruption)`` polls the :class:`Interruption` and returns an exit code;
+    a second signal ends it with one line and 128 + the first's number."""
+
+    @functools.wraps(handler)
+    def command(args) -> int:
+        with Interruption() as interruption:
+            try:
+                return handler(args, interruption)
+            except KeyboardInterrupt:
+                print(
+                    f"saros {args.command}: stopped at once by a second {interruption.reason()}; "
+                    "the files written until then are whole, protocol.md is missing",
+                    file=sys.stderr,
+                )
+                return interruption.exit_code
+
+    return command
+
+
+def _exit_code(result, interruption: Interruption | None = None) -> int:
+    """The exit code of a run that wrote its files: 128 + the signal's
+    number if one came, even once the simulation had ended (a shell then
+    stops its script, as for a killed process); 3 for an aborted run; 0 or 1
+    by the criteria."""
+    from saros_drake.scenarios import ABORTED
+
+    if interruption is not None and interruption.signum is not None:
+        return interruption.exit_code
+    if result.stopped == ABORTED:
+        return EXIT_ABORTED
+    return EXIT_OK if result.passed else EXIT_CRITERIA_FAILED
 
 
 def _duration(text: str) -> float:
@@ -86,6 +182,9 @@ def _print_judgement(result) -> None:
     if result.error:
         print(f"FATAL: {result.error}")
     for criterion in result.criteria:
+        if not criterion.evaluated:
+            print(f"  -    {criterion.name}: not evaluated (its window was not reached)")
+            continue
         status = "pass" if criterion.passed else "FAIL"
         print(
             f"  {status:4} {criterion.name}: {criterion.measured:.6g} "
@@ -93,9 +192,10 @@ def _print_judgement(result) -> None:
         )
 
 
-def _run(args) -> int:
+@_stopped_by_signals
+def _run(args, interruption: Interruption) -> int:
     from saros_drake.config import ConfigError, apply_overrides
-    from saros_drake.outputs.run_files import default_run_dir, write_run_files
+    from saros_drake.outputs.run_files import write_run_files
     from saros_drake.scenarios import checked_config, resolve_scenario, run_scenario
 
     try:
@@ -107,43 +207,71 @@ def _run(args) -> int:
     except ConfigError as error:
         print(f"saros run: error: {error}", file=sys.stderr)
         return EXIT_BAD_INPUT
-    out_dir = Path(args.out) if args.out else default_run_dir(config.scenario.name)
-    try:
-        out_dir.mkdir(parents=True, exist_ok=True)
-    except OSError as error:
-        print(f"saros run: error: cannot create --out {str(out_dir)!r}: {error}", file=sys.stderr)
-        return EXIT_BAD_INPUT
-
     meshcat = None
     if args.meshcat:
         from saros_drake.visualization import start_meshcat
 
         meshcat = start_meshcat()
         print(f"Meshcat: {meshcat.web_url()}")
-    print(f"running {config.scenario.name}: {config.scenario.description}")
+    if interruption.signum is not None:
+        print(f"saros run: {interruption.reason()} before the run started: nothing written")
+        return interruption.exit_code
+    # From here on a folder exists, and whatever stops the run, it gets a
+    # consistent set of files.
+    out_dir = _run_dir(args, config.scenario.name)
+    if out_dir is None:
+        return EXIT_BAD_INPUT
+
+    print(f"running {config.scenario.name}: {config.scenario.description}", flush=True)
+    progress = ProgressBar()
     try:
         result = run_scenario(
-            config, realtime_rate=args.realtime_rate, meshcat=meshcat, progress=ProgressBar()
+            config,
+            realtime_rate=args.realtime_rate,
+            meshcat=meshcat,
+            progress=progress,
+            stop=interruption.reason,
         )
-    except ConfigError as error:
-        print(f"saros run: error: {error}", file=sys.stderr)
-        return EXIT_BAD_INPUT
-    files = write_run_files(result, out_dir, replay=not args.no_replay)
+        progress.close()
+        files = write_run_files(result, out_dir, replay=not args.no_replay)
+    except KeyboardInterrupt:
+        with contextlib.suppress(OSError):
+            out_dir.rmdir()  # only if nothing was written: no empty folder left behind
+        raise
 
-    duration = config.scenario.duration
     print(
-        f"simulated {duration:g} s in {result.wall_time:.2f} s "
-        f"({duration / max(result.wall_time, 1e-9):.0f}x real time)"
+        f"simulated {result.sim_time:g} s in {result.wall_time:.2f} s "
+        f"({result.realtime_factor:.4g}x real time)"
     )
     _print_judgement(result)
-    print(f"{'PASS' if result.passed else 'FAIL'}: outputs in {out_dir}/")
+    print(f"{_verdict(result)}: outputs in {out_dir}/")
     print(f"  protocol: {files['protocol']}")
     print(f"  log:      {files['log']} (and log.npz)")
     if "replay" in files:
         print(f"  replay:   {files['replay']} (open in a browser, no server needed)")
     figures = sorted(path.name for path in files.values() if path.suffix == ".png")
     print(f"  figures:  {', '.join(figures)}")
-    return EXIT_OK if result.passed else EXIT_CRITERIA_FAILED
+    if interruption.signum is not None and not result.stopped:
+        print(f"{interruption.reason()} came after the simulation's end: the run is complete")
+    return _exit_code(result, interruption)
+
+
+def _run_dir(args, scenario_name: str) -> Path | None:
+    """The new folder of ``saros run`` or ``saros hil`` (``--out``, ``--force``),
+    or None after one line on stderr saying why it cannot take the run."""
+    from saros_drake.outputs.run_files import RunDirError, create_run_dir
+
+    try:
+        return create_run_dir(Path(args.out) if args.out else None, scenario_name, force=args.force)
+    except RunDirError as error:
+        where = f"--out {args.out!r}" if args.out else "run folder"
+        print(f"saros {args.command}: error: {where}: {error}", file=sys.stderr)
+        return None
+
+
+def _verdict(result) -> str:
+    """PASS or FAIL, or why the run stopped early (INTERRUPTED, ABORTED, ERROR)."""
+    return result.stopped or ("PASS" if result.passed else "FAIL")
 
 
 #: The options of ``saros hil`` that set a field of the link (dest, field).
@@ -161,11 +289,11 @@ def _hil(args) -> int:
     from saros_drake.hil.diagram import HilLink
     from saros_drake.hil.run import hil_config, run_hil, timing_markdown, write_timing_csv
     from saros_drake.outputs.protocol import ProtocolExtras
-    from saros_drake.outputs.run_files import default_run_dir, write_run_files
+    from saros_drake.outputs.run_files import write_run_files
 
     # Everything is checked before anything is sent: the scenario, each
-    # option (named in the error), the output directory; the link's
-    # addresses are resolved and its sockets bound.
+    # option (named in the error); the link's addresses are resolved and
+    # its sockets bound; then the output folder is made.
     try:
         config = hil_config(args.scenario, duration=args.duration)
     except ConfigError as error:
@@ -177,22 +305,22 @@ def _hil(args) -> int:
         if value is not None:
             setattr(config.hil, name, value)
             names[name] = "--" + dest.replace("_", "-")
-    out_dir = Path(args.out) if args.out else default_run_dir(f"hil-{config.scenario.name}")
-    try:
-        out_dir.mkdir(parents=True, exist_ok=True)
-    except OSError as error:
-        print(
-            f"saros hil: error: --out {str(out_dir)!r}: cannot create it ({error.strerror})",
-            file=sys.stderr,
-        )
-        return EXIT_BAD_INPUT
     try:
         link = HilLink.open(config, names)
     except ConfigError as error:
         print(f"saros hil: error: {error}", file=sys.stderr)
         return EXIT_BAD_INPUT
     try:
-        hil = run_hil(config, link=link)
+        out_dir = _run_dir(args, f"hil-{config.scenario.name}")
+        if out_dir is None:
+            return EXIT_BAD_INPUT
+        try:
+            hil = run_hil(config, link=link)
+        except KeyboardInterrupt:
+            # run_hil polls no stop yet: Ctrl-C ends it at once, with
+            # nothing to write, and leaves no empty folder.
+            out_dir.rmdir()
+            raise
     finally:
         link.close()
     result = hil.result
@@ -200,15 +328,20 @@ def _hil(args) -> int:
         sections={"Real time and the EPOS link": timing_markdown(hil)},
         remarks=f"HIL run against {result.config.hil.epos_address}",
     )
-    files = write_run_files(result, out_dir, replay=not args.no_replay, extras=extras)
-    write_timing_csv(hil, out_dir / "timing.csv")
+    files = write_run_files(
+        result,
+        out_dir,
+        replay=not args.no_replay,
+        extras=extras,
+        more_files={"timing": lambda folder: write_timing_csv(hil, folder / "timing.csv")},
+    )
     print("\n".join(hil.summary_lines()))
     _print_judgement(result)
     print(
-        f"{'PASS' if result.passed else 'FAIL'}: outputs in {out_dir}/ "
-        f"(protocol {files['protocol'].name}, timing.csv)"
+        f"{_verdict(result)}: outputs in {out_dir}/ "
+        f"(protocol {files['protocol'].name}, {files['timing'].name})"
     )
-    return EXIT_OK if result.passed else EXIT_CRITERIA_FAILED
+    return _exit_code(result)
 
 
 def _until_the_reader_stops(handler):
@@ -259,8 +392,16 @@ def _show(args) -> int:
 def _model(args) -> int:
     from saros_drake.outputs.model_picture import chaser_summary, draw_chaser, format_summary
 
+    try:
+        path = draw_chaser(Path(args.out) / "chaser.png")
+    except OSError as error:
+        print(
+            f"saros model: error: --out {args.out!r}: cannot write chaser.png there "
+            f"({error.strerror or error})",
+            file=sys.stderr,
+        )
+        return EXIT_BAD_INPUT
     print(format_summary(chaser_summary()))
-    path = draw_chaser(Path(args.out) / "chaser.png")
     print(f"picture of the chaser at theta = 0: {path}")
     return EXIT_OK
 
@@ -282,6 +423,12 @@ def _bench(args) -> int:
     return EXIT_OK
 
 
+_FORCE_HELP = (
+    "let --out be a folder that holds an earlier run: its files are removed first "
+    "(a folder holding anything else is refused)"
+)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(
         prog="saros",
@@ -290,7 +437,7 @@ def build_parser() -> argparse.ArgumentParser:
             "handle, simulated as a Drake diagram. Without a command, runs "
             f"'saros run {DEFAULT_SCENARIO}'."
         ),
-        epilog="Exit codes: 0 all criteria passed, 1 a criterion failed, 2 bad input.",
+        epilog=EXIT_CODES,
     )
     commands = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
 
@@ -302,7 +449,7 @@ def build_parser() -> argparse.ArgumentParser:
             "log.csv, log.npz, the chapter-3 figures (PNG), replay.html and protocol.md "
             "into its output directory."
         ),
-        epilog="Exit codes: 0 all criteria passed, 1 a criterion failed, 2 bad input.",
+        epilog=EXIT_CODES,
     )
     run.add_argument(
         "scenario",
@@ -311,8 +458,11 @@ def build_parser() -> argparse.ArgumentParser:
         help=f"shipped scenario name or path to a scenario YAML (default: {DEFAULT_SCENARIO})",
     )
     run.add_argument(
-        "--out", metavar="DIR", help="output directory (default: runs/<scenario>-<timestamp>/)"
+        "--out",
+        metavar="DIR",
+        help="output directory, a new one (default: runs/<scenario>-<timestamp>/)",
     )
+    run.add_argument("--force", action="store_true", help=_FORCE_HELP)
     run.add_argument(
         "--meshcat", action="store_true", help="show the run live in Meshcat (localhost)"
     )
@@ -348,9 +498,10 @@ def build_parser() -> argparse.ArgumentParser:
             "Run a scenario at real-time rate 1.0, streaming the chaser state to EPOS at "
             "250 Hz and taking target states back; writes the run's files plus timing.csv."
         ),
-        epilog="Exit codes: 0 all criteria passed, 1 a criterion failed, the run aborted or "
-        "no target state from the facility was ever accepted (open loop), 2 bad input "
-        "(checked before anything is sent).",
+        epilog="Exit codes: 0 all criteria passed; 1 a criterion failed or no target state "
+        "from the facility was ever accepted (open loop); 2 bad input (checked before anything "
+        "is sent); 3 the run aborted on deadline misses (hil.miss_policy); 130 Ctrl-C (the run "
+        "ends at once, nothing written).",
     )
     hil.add_argument(
         "scenario",
@@ -392,7 +543,12 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="S",
         help="stop after S simulated seconds (default: the scenario's)",
     )
-    hil.add_argument("--out", metavar="DIR", help="output directory")
+    hil.add_argument(
+        "--out",
+        metavar="DIR",
+        help="output directory, a new one (default: runs/hil-<scenario>-<timestamp>/)",
+    )
+    hil.add_argument("--force", action="store_true", help=_FORCE_HELP)
     hil.add_argument("--no-replay", action="store_true", help="do not write replay.html")
     hil.set_defaults(handler=_hil)
 
@@ -479,7 +635,11 @@ def main(argv: list[str] | None = None) -> int:
             f"saros {args.command}: error: unrecognized arguments: {' '.join(unknown)} "
             f"(see saros {args.command} --help)\n",
         )
-    return args.handler(args)
+    try:
+        return args.handler(args)
+    except KeyboardInterrupt:  # a command that polls no Interruption
+        print(f"saros {args.command}: interrupted", file=sys.stderr)
+        return EXIT_SIGNAL_BASE + signal.SIGINT
 
 
 if __name__ == "__main__":

@@ -38,8 +38,11 @@ def test_ruckig_reference_ratios_are_said_in_words():
         == "ruckig reference jerk ratio 0.620 (below its limit)"
     )
     # A failing one, and any other signal, shows the number as measured.
-    assert measured_text(_criterion("ruckig_jerk_limit_ratio", 1.25, passed=False)) == "1.25"
-    assert measured_text(_criterion("joint_velocity_limit_ratio", 1.0)) == "1"
+    assert (
+        measured_text(_criterion("ruckig_jerk_limit_ratio", 1.25, passed=False))
+        == "1.25 × the limit"
+    )
+    assert measured_text(_criterion("joint_velocity_limit_ratio", 1.0)) == "1 × the limit"
 
 
 def test_the_protocol_has_one_line_per_physics_check(reach):
