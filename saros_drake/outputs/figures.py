@@ -1,11 +1,12 @@
 """The report's chapter 3 figures (and Figs 2.8, 2.9) drawn from one run's log.
 
 :func:`write_figures` writes one PNG per figure kind of :data:`FIGURE_FILES`
-into a directory and returns ``{kind: path}``. Kinds and file names are
-stable (the run protocol links them); :data:`REPORT_FIGURES` says which
-report figures each kind reproduces. :func:`write_attitude_error_comparison`
-draws the attitude error of two runs on one plot (:data:`COMPARISON_FILE`,
-for a scenario that names ``scenario.compare_with``).
+(or SVG or PDF files of the same names, :data:`FORMATS`) into a directory
+and returns ``{kind: path}``. Kinds and file names are stable (the run
+protocol links them); :data:`REPORT_FIGURES` says which report figures each
+kind reproduces. :func:`write_attitude_error_comparison` draws the attitude
+error of two runs on one plot (:data:`COMPARISON_FILE`, for a scenario that
+names ``scenario.compare_with``).
 
 Every time plot marks the trigger changes (``result.switch_times``) with a
 dotted vertical line and a numbered tag; the key below the plot gives each
@@ -25,6 +26,8 @@ from matplotlib.colors import Normalize
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from mpl_toolkits.mplot3d.art3d import Line3DCollection
+
+from saros_drake.kinematics import finite_number
 
 #: Figure kind -> file name, in the order they are written.
 FIGURE_FILES = {
@@ -114,7 +117,15 @@ REQUIRED_SIGNALS = {
     "robot_on": 1,
 }
 
-DPI = 110
+#: The formats a figure can be written in: PNG, and vector SVG and PDF for print.
+FORMATS = ("png", "svg", "pdf")
+#: Resolution of the PNGs (dots per inch): a report page's, a 10 in wide
+#: figure is 1500 px. Simulation 5's 13 figures take 1.95 s and 1.9 MB at
+#: 150 dpi, 1.77 s and 1.3 MB at the former 110 (best of 3 on 2 cores).
+DPI = 150
+#: The resolutions accepted (dpi): at 600 a 10 × 7 in figure is already a
+#: 100 MB bitmap while it is drawn.
+DPI_RANGE = (30, 600)
 # zlib level of the PNGs: 1 writes in about a quarter of the default (6)'s
 # encoding time for files about 1.3 times larger (plots are mostly flat colour).
 PNG_COMPRESSION = 1
@@ -129,28 +140,62 @@ KEY_COLUMNS = 2  # columns of the trigger-change key under a time plot
 LENGTH_UNITS = ((1.0, "m"), (1e-3, "mm"), (1e-6, "µm"), (1e-9, "nm"), (1e-12, "pm"))
 
 
-def write_figures(result, out_dir: Path) -> dict[str, Path]:
+def write_figures(result, out_dir: Path, *, formats=("png",), dpi: float = DPI) -> dict[str, Path]:
     """Writes every figure kind of :data:`FIGURE_FILES` for ``result``.
 
     Args:
         result: a :class:`saros_drake.scenarios.ScenarioResult`.
         out_dir: the directory to write into (created if missing).
+        formats: the formats each figure is written in (:data:`FORMATS`),
+            file names as in :data:`FIGURE_FILES` with each one's suffix.
+        dpi: the PNGs' resolution, within :data:`DPI_RANGE`.
 
     Returns:
-        ``{kind: path}`` for every kind, in :data:`FIGURE_FILES` order.
+        ``{kind: path}`` for every kind, in :data:`FIGURE_FILES` order, in
+        the first format; ``{"kind.svg": path}`` and so on for the others.
 
     Raises:
         ValueError: if the log has fewer than two samples, lacks a signal
-            the figures need, or a signal's length differs from ``time``'s.
+            the figures need, or a signal's length differs from ``time``'s;
+            for formats or a dpi that are not accepted, naming them.
     """
+    formats, dpi = checked_formats(formats), checked_dpi(dpi)
     log = _checked_log(result.log)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     plot = _Plotter(result, log)
     paths = {}
     for kind, file_name in FIGURE_FILES.items():
-        paths[kind] = _save(_DRAW[kind](plot), out_dir / file_name)
+        written = _save(_DRAW[kind](plot), out_dir / file_name, formats, dpi)
+        for index, (suffix, path) in enumerate(written.items()):
+            paths[kind if index == 0 else f"{kind}.{suffix}"] = path
     return paths
+
+
+def checked_formats(formats) -> tuple[str, ...]:
+    """``formats`` (names of :data:`FORMATS`, each once, at least one) as a
+    tuple; ValueError naming the first that is not."""
+    if isinstance(formats, str) or not all(isinstance(name, str) for name in formats):
+        raise ValueError(f"formats must be a list of names of {', '.join(FORMATS)}")
+    formats = tuple(formats)
+    if not formats:
+        raise ValueError(f"formats is empty: name at least one of {', '.join(FORMATS)}")
+    for index, name in enumerate(formats):
+        if name not in FORMATS:
+            raise ValueError(f"format {name!r} is not one of {', '.join(FORMATS)}")
+        if name in formats[:index]:
+            raise ValueError(f"format {name!r} is named twice")
+    return formats
+
+
+def checked_dpi(dpi) -> float:
+    """``dpi`` as a float within :data:`DPI_RANGE`; ValueError (an
+    ArgumentTypeError for a non-number) naming it otherwise."""
+    value = finite_number(dpi, "dpi")
+    low, high = DPI_RANGE
+    if not low <= value <= high:
+        raise ValueError(f"dpi must be within {low}..{high}, got {value:g}")
+    return value
 
 
 def attitude_error_comparison(log, name: str, other_log, other_name: str) -> Figure:
@@ -183,18 +228,27 @@ def attitude_error_comparison(log, name: str, other_log, other_name: str) -> Fig
 
 
 def write_attitude_error_comparison(
-    log, name: str, other_log, other_name: str, out_dir: Path
+    log, name: str, other_log, other_name: str, out_dir: Path, *, formats=("png",), dpi=DPI
 ) -> Path:
     """Writes :func:`attitude_error_comparison` as :data:`COMPARISON_FILE`
-    into ``out_dir``; returns its path."""
+    into ``out_dir``, in each of ``formats`` at ``dpi`` (as
+    :func:`write_figures`); returns the path of the first format's file."""
+    formats, dpi = checked_formats(formats), checked_dpi(dpi)
     figure = attitude_error_comparison(log, name, other_log, other_name)
-    return _save(figure, Path(out_dir) / COMPARISON_FILE)
+    return next(iter(_save(figure, Path(out_dir) / COMPARISON_FILE, formats, dpi).values()))
 
 
-def _save(figure: Figure, path: Path) -> Path:
-    figure.savefig(path, dpi=DPI, pil_kwargs={"compress_level": PNG_COMPRESSION})
+def _save(figure: Figure, path: Path, formats: tuple[str, ...], dpi: float) -> dict[str, Path]:
+    """Writes ``figure`` in each format, ``path`` with its suffix; returns
+    format -> path."""
+    paths = {}
+    for suffix in formats:
+        paths[suffix] = path.with_suffix(f".{suffix}")
+        # PIL's options apply to the PNG alone.
+        options = {"pil_kwargs": {"compress_level": PNG_COMPRESSION}} if suffix == "png" else {}
+        figure.savefig(paths[suffix], dpi=dpi, **options)
     figure.clear()  # drop the artists now; the figure is not in pyplot's registry.
-    return path
+    return paths
 
 
 def _checked_log(log, required=REQUIRED_SIGNALS) -> dict[str, np.ndarray]:

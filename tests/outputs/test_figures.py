@@ -3,6 +3,7 @@ a real (short) run, from constant and all-zero logs, and bad logs are refused;
 the attitude error comparison of two runs draws both, with their data."""
 
 import dataclasses
+import re
 import time
 import warnings
 
@@ -15,6 +16,7 @@ from saros_drake import ConfigError, run_scenario
 from saros_drake.config import Event
 from saros_drake.outputs.figures import (
     COMPARISON_FILE,
+    DPI,
     FIGURE_FILES,
     REPORT_FIGURES,
     _length_unit,
@@ -218,3 +220,45 @@ def test_a_bad_comparison_is_refused_before_the_run():
     config.scenario.compare_with = "simulation9"
     with pytest.raises(ConfigError, match="scenario.compare_with: unknown scenario 'simulation9'"):
         run_scenario(config)
+
+
+def test_figures_are_written_in_every_format_asked_at_the_dpi_asked(short_run, tmp_path):
+    paths = write_figures(short_run, tmp_path, formats=("png", "svg", "pdf"), dpi=80)
+    for kind, file_name in DOCUMENTED.items():
+        png = tmp_path / file_name
+        assert paths[kind] == png
+        assert paths[f"{kind}.svg"] == png.with_suffix(".svg")
+        assert paths[f"{kind}.pdf"] == png.with_suffix(".pdf")
+        assert b"<svg" in png.with_suffix(".svg").read_bytes()[:1000]
+        assert png.with_suffix(".pdf").read_bytes().startswith(b"%PDF")
+    # roll is one 10 x 4.5 in panel.
+    assert matplotlib.image.imread(paths["roll"]).shape[:2] == (360, 800)
+    only_pdf = write_figures(short_run, tmp_path / "pdf", formats=["pdf"])
+    assert list(only_pdf) == list(DOCUMENTED)
+    assert {path.suffix for path in only_pdf.values()} == {".pdf"}
+
+
+def test_the_default_resolution_is_good_enough_for_a_report_page(written):
+    _, paths, _, _ = written
+    assert DPI >= 150
+    height, width = matplotlib.image.imread(paths["roll"]).shape[:2]
+    assert (width, height) == (round(10.0 * DPI), round(4.5 * DPI))
+
+
+@pytest.mark.parametrize(
+    "options, message",
+    [
+        ({"formats": ("gif",)}, "format 'gif' is not one of png, svg, pdf"),
+        ({"formats": ()}, "formats is empty"),
+        ({"formats": ("png", "png")}, "format 'png' is named twice"),
+        ({"formats": "png"}, "formats must be a list"),
+        ({"dpi": 0}, "dpi must be within 30..600, got 0"),
+        ({"dpi": 1e4}, "dpi must be within 30..600"),
+        ({"dpi": float("nan")}, "dpi must be finite"),
+        ({"dpi": "150"}, "dpi must be a number"),
+    ],
+)
+def test_bad_formats_and_resolutions_are_named(short_run, tmp_path, options, message):
+    with pytest.raises(ValueError, match=re.escape(message)):
+        write_figures(short_run, tmp_path, **options)
+    assert not any(tmp_path.iterdir())
