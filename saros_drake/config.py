@@ -341,6 +341,10 @@ class HilConfig:
     #: its first stall of 0.12 s.
     miss_policy: str = "abort"
     abort_after_misses: int = 100
+    #: Extrapolate the facility's target to the moment the facility applies
+    #: the chaser state computed now, from its age, its measured velocity
+    #: and the measured round-trip delay (wire version 2's applied echo).
+    target_prediction: bool = False
 
 
 @dataclass
