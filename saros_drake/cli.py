@@ -134,8 +134,8 @@ def _stopped_by_signals(handler):
                 return handler(args, interruption)
             except KeyboardInterrupt:
                 print(
-                    f"saros {args.command}: stopped at once by a second {interruption.reason()}; "
-                    "the files written until then are whole, protocol.md is missing",
+                    f"saros {args.command}: stopped at once by a second {interruption.reason()}: "
+                    "no protocol.md (a file already in the run's folder is whole)",
                     file=sys.stderr,
                 )
                 return interruption.exit_code
@@ -214,7 +214,10 @@ def _run(args, interruption: Interruption) -> int:
         meshcat = start_meshcat()
         print(f"Meshcat: {meshcat.web_url()}")
     if interruption.signum is not None:
-        print(f"saros run: {interruption.reason()} before the run started: nothing written")
+        print(
+            f"saros run: {interruption.reason()} before the run started: nothing written",
+            file=sys.stderr,
+        )
         return interruption.exit_code
     # From here on a folder exists, and whatever stops the run, it gets a
     # consistent set of files.

@@ -233,8 +233,7 @@ def _git_commit() -> str:
 def _criterion_row(criterion, result) -> str:
     threshold = f"{criterion.comparison} {quantity(criterion.threshold, criterion)}"
     if not criterion.evaluated:
-        end = result.config.scenario.duration if criterion.end is None else criterion.end
-        measured = f"not reached: the window ends at t = {end:g} s"
+        measured = "- (its window was not reached)"
         verdict = "not evaluated"
     else:
         measured = measured_text(criterion)
