@@ -336,7 +336,7 @@ def _hil(args) -> int:
         out_dir,
         replay=not args.no_replay,
         extras=extras,
-        more_files={"timing": lambda folder: write_timing_csv(hil, folder / "timing.csv")},
+        more_files=lambda folder: {"timing": write_timing_csv(hil, folder / "timing.csv")},
     )
     print("\n".join(hil.summary_lines()))
     _print_judgement(result)

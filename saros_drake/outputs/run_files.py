@@ -150,14 +150,14 @@ def write_run_files(
     *,
     replay: bool = True,
     extras: ProtocolExtras | None = None,
-    more_files: dict[str, Callable[[Path], Path]] | None = None,
+    more_files: Callable[[Path], dict[str, Path]] | None = None,
 ) -> dict[str, Path]:
     """Writes the run's files into ``out_dir`` (created if missing).
 
     Args:
-        more_files: files beyond the result's, label -> a function that writes
-            one into the folder it is given and returns its path (``saros
-            hil``'s timing.csv).
+        more_files: writes files beyond the result's into the folder it is
+            given and returns label -> path of each (``saros hil``'s
+            timing.csv); they are renamed into ``out_dir`` with the others.
 
     Returns:
         label -> path of every file written, the protocol last.
@@ -189,8 +189,9 @@ def write_run_files(
             from saros_drake.outputs.replay import write_replay
 
             place("replay", write_replay(result, staging / REPLAY_FILE))
-        for label, write in (more_files or {}).items():
-            place(label, write(staging))
+        if more_files is not None:
+            for label, path in more_files(staging).items():
+                place(label, path)
         relative = {label: path.name for label, path in files.items()}
         place("protocol", write_protocol(result, staging, relative, extras))
     finally:
