@@ -25,6 +25,7 @@ TIERS = {
         "test_physics_checks.py",
         "outputs/test_replay.py",
         "test_cli.py",
+        "test_interrupts.py",
         "hil/test_bad_input.py",
     ),
 }
