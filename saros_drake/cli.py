@@ -290,7 +290,14 @@ _LINK_OPTIONS = {
 def _hil(args) -> int:
     from saros_drake.config import ConfigError
     from saros_drake.hil.diagram import HilLink
-    from saros_drake.hil.run import hil_config, run_hil, timing_markdown, write_timing_csv
+    from saros_drake.hil.record import RECORD_FILE
+    from saros_drake.hil.run import (
+        hil_config,
+        run_hil,
+        timing_markdown,
+        write_link_record,
+        write_timing_csv,
+    )
     from saros_drake.outputs.protocol import ProtocolExtras
     from saros_drake.outputs.run_files import write_run_files
 
@@ -336,7 +343,10 @@ def _hil(args) -> int:
         out_dir,
         replay=not args.no_replay,
         extras=extras,
-        more_files=lambda folder: {"timing": write_timing_csv(hil, folder / "timing.csv")},
+        more_files=lambda folder: {
+            "timing": write_timing_csv(hil, folder / "timing.csv"),
+            "link_record": write_link_record(hil, folder / RECORD_FILE),
+        },
     )
     print("\n".join(hil.summary_lines()))
     _print_judgement(result)
@@ -345,6 +355,41 @@ def _hil(args) -> int:
         f"(protocol {files['protocol'].name}, {files['timing'].name})"
     )
     return _exit_code(result)
+
+
+def _replay(args) -> int:
+    from saros_drake.config import ConfigError
+    from saros_drake.hil.replay import prepare_replay, run_replay
+    from saros_drake.outputs.protocol import ProtocolExtras
+    from saros_drake.outputs.run_files import RunDirError, create_run_dir, write_run_files
+
+    run_dir = Path(args.run_dir)
+    try:
+        prepared = prepare_replay(run_dir, key_file=args.key_file)
+    except ConfigError as error:
+        print(f"saros replay: error: {error}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    try:  # next to the run it replays, unless --out says where
+        out_dir = create_run_dir(
+            Path(args.out) if args.out else None,
+            f"{run_dir.resolve().name}-replay",
+            force=args.force,
+            root=run_dir.resolve().parent,
+        )
+    except RunDirError as error:
+        where = f"--out {args.out!r}" if args.out else "run folder"
+        print(f"saros replay: error: {where}: {error}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    replay = run_replay(prepared)
+    extras = ProtocolExtras(
+        sections={"Replay of a HIL run": replay.markdown()},
+        remarks=f"offline replay of the HIL run in {run_dir} (no facility, no sockets)",
+    )
+    files = write_run_files(replay.result, out_dir, replay=not args.no_replay, extras=extras)
+    print("\n".join(replay.lines()))
+    _print_judgement(replay.result)
+    print(f"{_verdict(replay.result)}: outputs in {out_dir}/ (protocol {files['protocol'].name})")
+    return _exit_code(replay.result) if replay.reproduced else EXIT_CRITERIA_FAILED
 
 
 def _until_the_reader_stops(handler):
@@ -555,6 +600,32 @@ def build_parser() -> argparse.ArgumentParser:
     hil.add_argument("--no-replay", action="store_true", help="do not write replay.html")
     hil.set_defaults(handler=_hil)
 
+    replay = commands.add_parser(
+        "replay",
+        help="run a saros hil run again offline from its link record (no facility)",
+        description=(
+            "Replay the HIL run in RUN_DIR as fast as possible, without sockets: the same "
+            "diagram, its receiver fed with the datagrams of RUN_DIR/link_record.npz at the "
+            "simulated times they were consumed at; every logged signal is compared with "
+            "RUN_DIR/log.npz. Writes its own run folder (log, figures, protocol)."
+        ),
+        epilog="Exit codes: 0 reproduced and all criteria passed, 1 not reproduced (beyond "
+        "1e-9) or a criterion failed, 2 bad input (no record, a signed run without its key), "
+        "3 the replayed run aborted.",
+    )
+    replay.add_argument("run_dir", metavar="RUN_DIR", help="the folder of a saros hil run")
+    replay.add_argument(
+        "--out",
+        metavar="DIR",
+        help="output directory, a new one (default: RUN_DIR-replay-<timestamp>/ next to it)",
+    )
+    replay.add_argument("--force", action="store_true", help=_FORCE_HELP)
+    replay.add_argument(
+        "--key-file", metavar="FILE", help="the shared secret of a signed run (default: its own)"
+    )
+    replay.add_argument("--no-replay", action="store_true", help="do not write replay.html")
+    replay.set_defaults(handler=_replay)
+
     # Listed here for 'saros --help'; its arguments are the emulator's own
     # parser's (main hands them over before this parser sees them).
     commands.add_parser(
@@ -618,6 +689,7 @@ def main(argv: list[str] | None = None) -> int:
     if not argv or argv[0] not in {
         "run",
         "hil",
+        "replay",
         "epos-mock",
         "list",
         "show",

@@ -1,5 +1,6 @@
 """The HIL diagram: SAROS with the EPOS link, under the same port names."""
 
+import math
 import socket
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -13,6 +14,7 @@ from saros_drake.diagram import INPUT_NAMES, OUTPUT_NAMES, Saros, add_saros, bui
 from saros_drake.hil.auth import Signer, load_key
 from saros_drake.hil.publisher import EposPublisher, LinkFlags
 from saros_drake.hil.receiver import AlertPrinter, EposReceiver, LinkRules
+from saros_drake.hil.record import LinkRecord
 from saros_drake.hil.safety import SafetySupervisor
 from saros_drake.hil.sockets import UdpReceiver, UdpSender, bind_udp, check_route, resolve_address
 
@@ -20,8 +22,8 @@ from saros_drake.hil.sockets import UdpReceiver, UdpSender, bind_udp, check_rout
 @dataclass
 class HilLink:
     """The outside world of one HIL run: the sockets (the receiver may share
-    the sender's), the resolved peer, the key, the link's status flags and
-    the printer of the receiver's alerts."""
+    the sender's), the resolved peer, the key, the link's status flags, the
+    printer of the receiver's alerts and the record of every datagram."""
 
     sender: UdpSender
     receiver: UdpReceiver
@@ -30,6 +32,8 @@ class HilLink:
     peer: tuple[str, int | None]
     key: bytes | None = None
     alerts: AlertPrinter = field(default_factory=AlertPrinter)
+    #: Every datagram in and out (``saros replay`` reads it back).
+    record: LinkRecord | None = None
 
     @classmethod
     def open(cls, config: SarosConfig, names: Mapping[str, str] | None = None) -> "HilLink":
@@ -91,12 +95,16 @@ class HilLink:
         except ConfigError:
             send_socket.close()
             raise
+        record = LinkRecord(cycles=math.floor(config.scenario.duration * hil.rate + 1e-9) + 2)
         return cls(
-            sender=UdpSender(epos, sock=send_socket, signer=Signer(key) if key else None),
-            receiver=UdpReceiver(sock=receive_socket),
+            sender=UdpSender(
+                epos, sock=send_socket, signer=Signer(key) if key else None, record=record
+            ),
+            receiver=UdpReceiver(sock=receive_socket, record=record),
             flags=LinkFlags(),
             peer=peer,
             key=key,
+            record=record,
         )
 
     def close(self) -> None:

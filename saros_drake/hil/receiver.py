@@ -27,10 +27,27 @@ function of the state, the datagram, its sender and the wall clock):
 
 Only a datagram that passes all of them is acted on. Every datagram is
 counted exactly once: accepted + rejected = received.
+
+The loop's delay (wire version 2's applied echo). An accepted target state
+that names the newest chaser state the facility applied (sequence s, at T2
+on its clock) gives one round trip: (T4 − T1) − (T3 − T2), with T1 our
+clock when s was sent, T3 the target state's send time (its clock) and T4
+our clock when we read it; it is recorded per datagram and smoothed as TCP
+smooths its RTT (gain 1/8). The target's velocity is estimated from
+consecutive accepted points (their send times; an exponential filter of
+time constant ``VELOCITY_TIME_CONSTANT``). With ``hil.target_prediction``
+the target the arm is given is extrapolated to the moment the facility will
+apply the chaser state computed now: p_FT + v·h, with the horizon h = (time
+since the target state was read) + the smoothed round trip (the part of
+its age before we read it and the delay until the facility applies ours:
+T4 − T3 and T2 − T1 of the next one, whose sum the round trip measures
+without the two hosts' clocks having to agree), at most
+``MAX_PREDICTION_HORIZON`` and inside the target workspace box.
 """
 
 import dataclasses
 import math
+import struct
 import sys
 from dataclasses import dataclass, field
 
@@ -39,8 +56,9 @@ from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import LeafSystem
 
 from saros_drake.config import HilConfig
-from saros_drake.hil.auth import SignatureError, fresh, verify, wall_stamp
+from saros_drake.hil.auth import SignatureError, fresh, verify
 from saros_drake.hil.wire import (
+    VERSION,
     MessageType,
     Status,
     TargetState,
@@ -88,6 +106,18 @@ MAX_FOREIGN_REPORTED = 5
 #: How often the alerts are printed (s of simulated time): at once for a
 #: person, and no Python call in every 4 ms cycle.
 ALERT_PERIOD = 0.1
+#: The target velocity filter's time constant (s): the estimate follows a
+#: change of the target's velocity within a few tenths of a second.
+VELOCITY_TIME_CONSTANT = 0.1
+#: The gain of the round-trip smoothing (TCP's SRTT gain).
+ROUND_TRIP_GAIN = 1.0 / 8.0
+#: A round-trip sample outside [0, this] (s) is not believed (a facility
+#: echoing a sequence it was never sent, a clock step): recorded as NaN.
+MAX_ROUND_TRIP = 1.0
+#: The predictor extrapolates at most this far ahead (s).
+MAX_PREDICTION_HORIZON = 0.25
+#: The record's verdict of each rejection kind (0 is accepted).
+VERDICTS = {kind: 1 + index for index, kind in enumerate(REJECTION_KINDS)}
 
 Address = tuple[str, int]
 
@@ -185,9 +215,29 @@ class ReceiverState:
     #: the last valid one arrived (to say what came instead).
     silence_reported: bool = False
     rejected_mark: tuple[int, ...] = (0,) * len(REJECTION_KINDS)
+    #: Whether a datagram of another wire version was reported.
+    version_reported: bool = False
+    #: The applied echo of the newest accepted target state: the chaser
+    #: sequence and the facility's time it was applied (None: no echo).
+    applied_sequence: int | None = None
+    applied_time: float = math.nan
+    #: The target's estimated velocity in F (m/s) and how many point pairs
+    #: it has seen since the stream (re)started.
+    velocity_F: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    velocity_samples: int = 0
+    #: The smoothed round-trip delay (s; NaN before the first sample), the
+    #: newest sample, and how many samples there were.
+    round_trip: float = math.nan
+    last_round_trip: float = math.nan
+    round_trip_samples: int = 0
 
     def copy(self) -> "ReceiverState":
-        return dataclasses.replace(self, p_FT=self.p_FT.copy(), rejected=dict(self.rejected))
+        return dataclasses.replace(
+            self,
+            p_FT=self.p_FT.copy(),
+            rejected=dict(self.rejected),
+            velocity_F=self.velocity_F.copy(),
+        )
 
 
 def _plausible(p_FT, send_time: float, p_ref, send_time_ref: float, max_speed: float) -> bool:
@@ -269,6 +319,23 @@ def _accept(state, message: TargetState, stamp: int, now: float, *, all_seen=Fal
         # before it belong to no stream we know, so none of them counts as
         # lost or out of order later.
         state.seen = (1 << REPLAY_WINDOW) - 1
+        state.velocity_F = np.zeros(3)
+        state.velocity_samples = 0
+    else:
+        elapsed = message.send_time - state.send_time
+        if elapsed > 0.0:
+            sample = (np.asarray(message.p_FT) - state.p_FT) / elapsed
+            gain = min(1.0, elapsed / VELOCITY_TIME_CONSTANT)
+            if state.velocity_samples == 0:
+                gain = 1.0
+            state.velocity_F = state.velocity_F + gain * (sample - state.velocity_F)
+            state.velocity_samples += 1
+    if message.applied_valid:
+        state.applied_sequence = message.applied_sequence
+        state.applied_time = message.applied_time
+    else:
+        state.applied_sequence = None
+        state.applied_time = math.nan
     state.newest = message.sequence
     state.p_FT = np.array(message.p_FT, dtype=float)
     state.received_at = now
@@ -303,7 +370,12 @@ class EposReceiver(LeafSystem):
 
     Every cycle (1/``rate`` s of simulated time) an unrestricted update
     drains the injected socket and judges each datagram (``judge``, see the
-    module docstring); every datagram not accepted is counted by kind.
+    module docstring); every datagram not accepted is counted by kind. The
+    socket (a ``UdpReceiver``, or the record of a run in ``saros replay``)
+    is the update's only outside input: ``drain(now)`` gives the datagrams
+    with the times they were read and the wall clock, ``sent_at(s)`` the
+    time chaser state s left, and ``judged`` takes each verdict and round
+    trip back for the record.
 
     It also says at once when the loop is open: no valid target state for
     ``first_target_timeout`` s since the start or since the last one, or a
@@ -314,7 +386,9 @@ class EposReceiver(LeafSystem):
 
     Output ports:
         target_position_W: vector(3), the newest valid target point in W,
-            p_WT = X_WF p_FT (m); before any, ``initial_target_W``.
+            p_WT = X_WF p_FT (m), with ``hil.target_prediction``
+            extrapolated (module docstring); before any,
+            ``initial_target_W``.
         target_age: vector(1), simulated seconds since it arrived (inf
             before any).
         stale: vector(1), 1.0 when the age exceeds ``stale_timeout``.
@@ -342,6 +416,7 @@ class EposReceiver(LeafSystem):
         self._timeout = float(config.stale_timeout)
         self._silence = float(config.first_target_timeout)
         self._printer = alerts
+        self._predict = bool(config.target_prediction)
         R_FW = rotation_from_attitude_angles(config.attitude_FW)
         self._R_WF = R_FW.T
         self._p_FW = np.asarray(config.p_FW, dtype=float)
@@ -352,7 +427,10 @@ class EposReceiver(LeafSystem):
             self.DeclarePeriodicPublishEvent(ALERT_PERIOD, 0.0, self._print_alerts)
         state = {self.abstract_state_ticket(self._state_index)}
         self.DeclareVectorOutputPort(
-            "target_position_W", 3, lambda c, o: o.SetFromVector(self._p_WT(c)), state
+            "target_position_W",
+            3,
+            lambda c, o: o.SetFromVector(self._p_WT(c)),
+            state | {self.time_ticket()} if self._predict else state,
         )
         self.DeclareVectorOutputPort(
             "target_age", 1, lambda c, o: o.SetAtIndex(0, self._age(c)), {self.all_sources_ticket()}
@@ -386,7 +464,22 @@ class EposReceiver(LeafSystem):
         return context.get_abstract_state(self._state_index).get_value()
 
     def _p_WT(self, context) -> np.ndarray:
-        return self._R_WF @ (self._get(context).p_FT - self._p_FW)
+        state = self._get(context)
+        p_FT = state.p_FT
+        if self._predict and state.velocity_samples > 0:
+            p_FT = self._predicted(state, context.get_time())
+        return self._R_WF @ (p_FT - self._p_FW)
+
+    def _predicted(self, state: ReceiverState, now: float) -> np.ndarray:
+        """The target extrapolated to when the facility applies the chaser
+        state computed at ``now`` (module docstring)."""
+        round_trip = state.round_trip if math.isfinite(state.round_trip) else 0.0
+        horizon = min(max(now - state.received_at + round_trip, 0.0), MAX_PREDICTION_HORIZON)
+        velocity = state.velocity_F
+        speed = float(np.linalg.norm(velocity))
+        if speed > self._rules.max_speed:
+            velocity = velocity * (self._rules.max_speed / speed)
+        return np.clip(state.p_FT + velocity * horizon, self._rules.low_F, self._rules.high_F)
 
     def _age(self, context) -> float:
         return context.get_time() - self._get(context).received_at
@@ -404,18 +497,23 @@ class EposReceiver(LeafSystem):
     def _update(self, context, state):
         current = self._get(context).copy()
         now = context.get_time()
-        wall = wall_stamp()  # read once per cycle, like the socket
         accepted = current.accepted
         alerts = []
-        for datagram, address in self._socket.receive():
+        wall, batch = self._socket.drain(now)
+        for datagram, address, read_at, index in batch:
             kind = judge(current, self._rules, datagram, address, now, wall)
             if kind is None:
+                self._socket.judged(index, 0, self._round_trip(current, read_at))
                 continue
+            self._socket.judged(index, VERDICTS[kind], math.nan)
             current.rejected[kind] += 1
             if kind == "foreign" and address not in current.foreign_reported:
                 if len(current.foreign_reported) < MAX_FOREIGN_REPORTED:
                     current.foreign_reported += (address,)
                     alerts.append(self._foreign_text(address, now))
+            elif kind == "version" and not current.version_reported:
+                current.version_reported = True
+                alerts.append(self._version_text(datagram, address, now))
         if current.accepted > accepted:
             if current.silence_reported:
                 alerts.append(f"t = {now:.3f} s: valid target states again, the loop is closed")
@@ -429,6 +527,31 @@ class EposReceiver(LeafSystem):
         if alerts:
             current.alerts = _bounded(current.alerts, alerts)
         state.get_mutable_abstract_state(self._state_index).set_value(current)
+
+    def _round_trip(self, current: ReceiverState, read_at: float) -> float:
+        """The round trip the accepted target state measures (NaN if none),
+        folded into the smoothed estimate."""
+        if current.applied_sequence is None:
+            return math.nan
+        sent_at = self._socket.sent_at(current.applied_sequence)
+        sample = (read_at - sent_at) - (current.send_time - current.applied_time)
+        if not 0.0 <= sample <= MAX_ROUND_TRIP:  # also NaN: not one we sent
+            return math.nan
+        if current.round_trip_samples == 0:
+            current.round_trip = sample
+        else:
+            current.round_trip += ROUND_TRIP_GAIN * (sample - current.round_trip)
+        current.last_round_trip = sample
+        current.round_trip_samples += 1
+        return sample
+
+    def _version_text(self, datagram, address: Address, now: float) -> str:
+        (version,) = struct.unpack_from("<H", datagram, 4)  # the header passed its size check
+        return (
+            f"t = {now:.3f} s: WIRE VERSION MISMATCH: {address[0]}:{address[1]} sends wire "
+            f"version {version}, this saros speaks version {VERSION} (saros_drake/hil/wire.py) "
+            "and rejects every such datagram: update the facility's or the emulator's end"
+        )
 
     def _foreign_text(self, address: Address, now: float) -> str:
         peer_host = self._rules.peer[0]

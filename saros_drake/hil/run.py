@@ -2,17 +2,20 @@
 
 import csv
 import functools
+import math
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+import yaml
 
-from saros_drake.config import SarosConfig
+from saros_drake.config import SarosConfig, config_data
 from saros_drake.hil.diagram import HilLink, add_hil_saros
 from saros_drake.hil.publisher import COUNT_NAMES
 from saros_drake.hil.realtime import DeadlineMonitor, TimingSummary, run_paced
 from saros_drake.hil.receiver import REJECTION_KINDS, ReceiverState, peer_text
+from saros_drake.hil.record import ACCEPTED, RECORD_FILE, LinkRecord
 from saros_drake.hil.sockets import SendCounters
 from saros_drake.scenarios import (
     ScenarioDiagram,
@@ -22,6 +25,36 @@ from saros_drake.scenarios import (
     resolve_scenario,
     shortened,
 )
+
+
+@dataclass(frozen=True)
+class DelaySummary:
+    """The round trips a run measured (s): chaser state sent to the target
+    state that says it was applied, less the facility's hold in between."""
+
+    samples: int
+    p50: float
+    p99: float
+    max: float
+
+    @classmethod
+    def of(cls, round_trips: np.ndarray) -> "DelaySummary":
+        if len(round_trips) == 0:
+            return cls(0, math.nan, math.nan, math.nan)
+        return cls(
+            len(round_trips),
+            float(np.percentile(round_trips, 50)),
+            float(np.percentile(round_trips, 99)),
+            float(np.max(round_trips)),
+        )
+
+    def text(self) -> str:
+        if not self.samples:
+            return "none measured (no target state echoed an applied chaser state)"
+        return (
+            f"p50 {self.p50 * 1e3:.3f} ms, p99 {self.p99 * 1e3:.3f} ms, "
+            f"max {self.max * 1e3:.3f} ms ({self.samples} samples)"
+        )
 
 
 @dataclass
@@ -34,6 +67,16 @@ class HilResult:
     sent: SendCounters
     receiver: ReceiverState
     envelope_clamps: np.ndarray
+    #: Every datagram in and out (None for a link opened without one).
+    record: LinkRecord | None = None
+    #: What ``saros replay`` needs besides the record: the resolved peer
+    #: and the receive socket's address.
+    peer: tuple[str, int | None] = ("", None)
+    local_address: tuple[str, int] = ("", 0)
+    delay: DelaySummary = field(default_factory=lambda: DelaySummary.of(np.zeros(0)))
+    #: Why the real-time drive ended the run ("" when it did not): an abort,
+    #: or a run that never closed the loop.
+    drive_error: str = ""
 
     def summary_lines(self) -> list[str]:
         rejected = {k: v for k, v in self.receiver.rejected.items() if v}
@@ -45,6 +88,7 @@ class HilResult:
             f"target states accepted {self.receiver.accepted}, lost {self.receiver.lost}, "
             f"resynchronized {self.receiver.resynchronized}, rejected "
             f"{sum(self.receiver.rejected.values())} {rejected if rejected else ''}".rstrip(),
+            f"round-trip delay {self.delay.text()}",
             f"envelope clamps (cycles): {clamps}",
         ]
 
@@ -134,14 +178,15 @@ def run_hil(
         captured["clamps"] = (
             hil_saros.publisher.GetOutputPort("clamp_counts").Eval(publisher_context).copy()
         )
+        captured["drive_error"] = ""
         if summary.aborted:
-            return f"aborted: {summary.abort_reason}"
-        if receiver.accepted == 0:
-            return (
+            captured["drive_error"] = f"aborted: {summary.abort_reason}"
+        elif receiver.accepted == 0:
+            captured["drive_error"] = (
                 f"it ran open loop: no target state from the facility ({peer_text(link.peer)}) "
                 "was ever accepted"
             )
-        return ""
+        return captured["drive_error"]
 
     try:
         result, _ = execute_scenario(
@@ -150,6 +195,7 @@ def run_hil(
     finally:
         if own_link:
             link.close()
+    record = link.record
     return HilResult(
         result=result,
         timing=captured["timing"],
@@ -157,17 +203,86 @@ def run_hil(
         sent=link.sender.counters,
         receiver=captured["receiver"],
         envelope_clamps=captured["clamps"],
+        record=record,
+        peer=link.peer,
+        local_address=tuple(link.receiver.address[:2]),
+        delay=DelaySummary.of(round_trips(record)[1] if record is not None else np.zeros(0)),
+        drive_error=captured.get("drive_error", ""),
+    )
+
+
+def round_trips(record: LinkRecord) -> tuple[np.ndarray, np.ndarray]:
+    """(simulated time consumed, round trip) of every accepted target state
+    that measured one (s), in the order they were read."""
+    n = record.n_in
+    verdict, round_trip = record.in_verdict[:n], record.in_round_trip[:n]
+    measured = (verdict == ACCEPTED) & np.isfinite(round_trip)
+    return record.in_sim[:n][measured], round_trip[measured]
+
+
+def cycle_round_trips(hil: HilResult) -> np.ndarray:
+    """Per sent cycle, the newest round trip measured at or before its
+    simulated time (NaN before the first)."""
+    sim_times = hil.cycles["sim_time"]
+    if hil.record is None:
+        return np.full(len(sim_times), np.nan)
+    consumed, values = round_trips(hil.record)
+    index = np.searchsorted(consumed, sim_times, side="right") - 1
+    return np.where(index >= 0, values[np.maximum(index, 0)] if len(values) else np.nan, np.nan)
+
+
+def write_hil_files(hil: HilResult, out_dir: Path) -> dict[str, Path]:
+    """``timing.csv`` and ``link_record.npz`` (what ``saros replay`` reads)
+    in ``out_dir``; label -> path."""
+    out_dir = Path(out_dir)
+    files = {"timing": write_timing_csv(hil, out_dir / "timing.csv")}
+    if hil.record is not None:
+        files["link_record"] = write_link_record(hil, out_dir / RECORD_FILE)
+    return files
+
+
+def write_link_record(hil: HilResult, path: Path) -> Path:
+    """The record of every datagram, with what a replay needs to rebuild
+    the run: the config, the peer, the receive address and the cycles."""
+    config = hil.result.config
+    host, port = hil.peer
+    cycles = hil.cycles
+    return hil.record.save(
+        path,
+        config_yaml=yaml.safe_dump(config_data(config), sort_keys=False),
+        scenario=config.scenario.name,
+        peer_host=host,
+        peer_port=-1 if port is None else port,
+        local_host=hil.local_address[0],
+        local_port=hil.local_address[1],
+        cycle=cycles["cycle"],
+        cycle_sim_time=cycles["sim_time"],
+        cycle_missed_before=cycles["missed_before"],
+        aborted=hil.timing.aborted,
+        drive_error=hil.drive_error,
+        final_time=hil.result.sim_time,
+        started_at=hil.result.started_at.isoformat(),
     )
 
 
 def write_timing_csv(hil: HilResult, path: Path) -> Path:
     """The per-cycle timing: cycle, sim time, deadline, sent, lateness (s,
-    wall clock from the run's start), cycles skipped before it."""
+    wall clock from the run's start), cycles skipped before it, and the
+    newest round-trip delay measured by then (s; empty before the first)."""
     cycles = hil.cycles
+    delays = cycle_round_trips(hil)
     with Path(path).open("w", newline="") as stream:
         writer = csv.writer(stream)
         writer.writerow(
-            ["cycle", "sim_time_s", "deadline_s", "sent_s", "lateness_s", "missed_before"]
+            [
+                "cycle",
+                "sim_time_s",
+                "deadline_s",
+                "sent_s",
+                "lateness_s",
+                "missed_before",
+                "round_trip_s",
+            ]
         )
         for row in zip(
             cycles["cycle"],
@@ -176,6 +291,7 @@ def write_timing_csv(hil: HilResult, path: Path) -> Path:
             cycles["sent"],
             cycles["lateness"],
             cycles["missed_before"],
+            delays,
             strict=True,
         ):
             writer.writerow(
@@ -186,6 +302,7 @@ def write_timing_csv(hil: HilResult, path: Path) -> Path:
                     repr(float(row[3])),
                     repr(float(row[4])),
                     int(row[5]),
+                    repr(float(row[6])) if math.isfinite(row[6]) else "",
                 ]
             )
     return Path(path)
@@ -207,13 +324,36 @@ def timing_markdown(hil: HilResult) -> str:
         f"| datagrams sent / send errors | {hil.sent.sent} / {hil.sent.error_count} |",
         f"| target states accepted / lost | {hil.receiver.accepted} / {hil.receiver.lost} |",
         f"| sequence jumps accepted (resynchronized) | {hil.receiver.resynchronized} |",
+        "| round-trip delay p50 / p99 / max (chaser state sent to its application "
+        "confirmed, less the facility's hold) | "
+        + (
+            f"{hil.delay.p50 * 1e3:.3f} / {hil.delay.p99 * 1e3:.3f} / {hil.delay.max * 1e3:.3f} ms "
+            f"({hil.delay.samples} samples) |"
+            if hil.delay.samples
+            else "none measured (no target state echoed an applied chaser state) |"
+        ),
+        "| target prediction (hil.target_prediction) | "
+        + (
+            "on: the target extrapolated by its velocity over the time since it was read "
+            "plus the smoothed round trip |"
+            if hil.result.config.hil.target_prediction
+            else "off |"
+        ),
     ]
+    if hil.record is not None:
+        unrecorded = hil.record.out_unrecorded + hil.record.in_unrecorded
+        lines.append(
+            f"| link record ({RECORD_FILE}, for saros replay) | {hil.record.n_out} datagrams out, "
+            f"{hil.record.n_in} in"
+            + (f", {unrecorded} NOT recorded (the record was full)" if unrecorded else "")
+            + " |"
+        )
     for kind in REJECTION_KINDS:
         if hil.receiver.rejected[kind]:
             lines.append(f"| rejected: {kind} | {hil.receiver.rejected[kind]} |")
     if timing.aborted:
         lines.append(f"| ABORTED | {timing.abort_reason} |")
-    text = "\n".join(lines) + "\n\nPer-cycle timing: timing.csv."
+    text = "\n".join(lines) + "\n\nPer-cycle timing and round trips: timing.csv."
     if hil.receiver.alerts:
         # What was printed during the run, so the protocol says it too.
         alerts = "\n".join(f"- {alert}" for alert in hil.receiver.alerts)

@@ -11,11 +11,14 @@ name lookup.
 """
 
 import errno
+import math
 import socket
 import time
 from dataclasses import dataclass, field
 
 from saros_drake.config import ConfigError, parse_address
+from saros_drake.hil.auth import wall_stamp
+from saros_drake.hil.record import LinkRecord
 from saros_drake.hil.wire import next_sequence
 
 Address = tuple[str, int]
@@ -92,7 +95,8 @@ class UdpSender:
     its first send). ``signer`` (``saros_drake.hil.auth.Signer``) appends
     the signature to every datagram. A send that fails (no peer listening:
     ECONNREFUSED after an ICMP port unreachable; a full buffer: EAGAIN) is
-    counted by errno and dropped.
+    counted by errno and dropped. ``record`` (a :class:`LinkRecord`) keeps
+    every datagram as sent, under its sequence number.
     """
 
     def __init__(
@@ -102,12 +106,14 @@ class UdpSender:
         sock: socket.socket | None = None,
         signer=None,
         clock=time.monotonic,
+        record: LinkRecord | None = None,
     ):
         self.address = address
         self.socket = sock if sock is not None else bind_udp((LOOPBACK, 0))
         self.socket.setblocking(False)
         self._signer = signer
         self._clock = clock
+        self.record = record
         self.counters = SendCounters()
         #: Clock reading right after the last sendto (s).
         self.last_sent_at = float("nan")
@@ -126,9 +132,13 @@ class UdpSender:
             name = type(error).__name__ if error.errno is None else _errno_name(error.errno)
             self.counters.errors[name] = self.counters.errors.get(name, 0) + 1
             self.last_sent_at = self._clock()
+            if self.record is not None:
+                self.record.sent(datagram, self.last_sent_at, False)
             return False
         self.last_sent_at = self._clock()
         self.counters.sent += 1
+        if self.record is not None:
+            self.record.sent(datagram, self.last_sent_at, True)
         return True
 
     def close(self) -> None:
@@ -137,24 +147,50 @@ class UdpSender:
 
 class UdpReceiver:
     """Drains a bound, non-blocking UDP socket: its own, bound to
-    ``address``, or ``sock`` (for example the sender's, RSI style)."""
+    ``address``, or ``sock`` (for example the sender's, RSI style).
+
+    What the receiver system reads through it (``drain``, ``sent_at``,
+    ``judged``) is what ``saros replay`` stands in for with the record of a
+    run (``saros_drake.hil.replay.ReplaySocket``): every outside-world
+    input of the receiver's update passes here. ``record`` (a
+    :class:`LinkRecord`) keeps each datagram; datagrams are then read
+    straight into it.
+    """
 
     #: Datagrams larger than this are truncated by the OS read and then
     #: rejected by the size check.
     MAX_DATAGRAM = 2048
 
-    def __init__(self, address: Address | None = None, *, sock: socket.socket | None = None):
+    def __init__(
+        self,
+        address: Address | None = None,
+        *,
+        sock: socket.socket | None = None,
+        record: LinkRecord | None = None,
+        clock=time.monotonic,
+    ):
         if (address is None) == (sock is None):
             raise TypeError("UdpReceiver: give an address to bind or a socket, not both")
         self.socket = sock if sock is not None else bind_udp(address)
         self.address = self.socket.getsockname()
+        self.record = record
+        self._clock = clock
 
-    def receive(self, limit: int = 1024) -> list[tuple[bytes, Address]]:
-        """Up to ``limit`` waiting datagrams with their senders, oldest first."""
+    def drain(self, sim_time: float, limit: int = 1024):
+        """(wall, datagrams): the wall clock (µs since the epoch, read once)
+        and up to ``limit`` waiting datagrams, oldest first, each as
+        (bytes, sender, our clock right after reading it, record index or
+        -1), consumed by the receiver's update at ``sim_time``."""
+        wall = wall_stamp()
         received = []
+        record = self.record
         for _ in range(limit):
             try:
-                received.append(self.socket.recvfrom(self.MAX_DATAGRAM + 1))
+                if record is not None:
+                    data, address, index = record.read_into(self.socket)
+                else:
+                    data, address = self.socket.recvfrom(self.MAX_DATAGRAM + 1)
+                    index = -1
             except (BlockingIOError, InterruptedError):
                 break
             except OSError:
@@ -162,7 +198,21 @@ class UdpReceiver:
                 # a send to a closed port): it is consumed by this call, and
                 # datagrams may wait behind it.
                 continue
-        return received
+            clock = self._clock()
+            if record is not None:
+                record.consumed(index, address, clock, sim_time, wall)
+            received.append((data, address, clock, index))
+        return wall, received
+
+    def judged(self, index: int, verdict: int, round_trip: float) -> None:
+        """What the receiver made of datagram ``index`` (into the record)."""
+        if self.record is not None:
+            self.record.judged(index, verdict, round_trip)
+
+    def sent_at(self, sequence: int) -> float:
+        """Our clock right after chaser state ``sequence`` was sent (NaN
+        when unknown): the start of a round trip."""
+        return self.record.sent_at(sequence) if self.record is not None else math.nan
 
     def close(self) -> None:
         self.socket.close()

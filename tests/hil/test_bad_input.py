@@ -79,6 +79,10 @@ MOCK_CASES = [
     (["epos-mock", "--silent-after", "nan"], "--silent-after"),
     (["epos-mock", "--silent-for", "1"], "--silent-for"),
     (["epos-mock", "--silent-after", "1", "--silent-for", "0"], "--silent-for"),
+    (["epos-mock", "--move", "1:0,0.01"], "--move"),
+    (["epos-mock", "--move", "-1:0,0.01,0:20"], "--move"),
+    (["epos-mock", "--move", "1:0,nan,0:20"], "--move"),
+    (["epos-mock", "--move", "1:0,0.01,0:0"], "--move"),
     (["epos-mock", "--bogus"], "--bogus"),
 ]
 #: A bad option is found before the run's first datagram: the slowest case
@@ -129,7 +133,9 @@ def test_every_option_has_a_case(saros):
             [*saros, command, "--help"], capture_output=True, text=True, timeout=30
         ).stdout.split("\n\n")[0]
         options = {word.strip("[],") for word in usage.split() if word.startswith(("--", "[--"))}
-        options = {o.split("=")[0] for o in options} - {"--help", "--no-replay", "--quiet"}
+        # Flags without a value cannot be bad by themselves.
+        flags = {"--help", "--no-replay", "--quiet", "--force"}
+        options = {o.split("=")[0] for o in options} - flags
         covered = {named for _, named in cases}
         assert options <= covered, sorted(options - covered)
 

@@ -32,14 +32,25 @@ class FakeSender:
 
 
 class FakeSocket:
+    """What the receiver reads through: (datagram, sender) pairs put in
+    ``waiting``, read at the simulated time of the update, as the record
+    does; chaser state s "sent" at s/1000 s."""
+
     address = ("127.0.0.1", 40001)
 
     def __init__(self):
         self.waiting = []
+        self.verdicts = []
 
-    def receive(self, limit=1024):
+    def drain(self, sim_time, limit=1024):
         out, self.waiting = self.waiting[:limit], self.waiting[limit:]
-        return out
+        return 0, [(data, address, sim_time, -1) for data, address in out]
+
+    def judged(self, index, verdict, round_trip):
+        self.verdicts.append((verdict, round_trip))
+
+    def sent_at(self, sequence):
+        return sequence / 1000.0
 
 
 def _publisher(config=None):

@@ -59,7 +59,12 @@ TYPE_NAMES = {"B": "uint8", "H": "uint16", "I": "uint32", "d": "float64"}
 FLOAT_ARRAYS = {
     CHASER: ["sim_time", "send_time", "p_FS", "quaternion_FS", "attitude_angles", "w_FS_S"],
     TARGET: [
-        "sim_time", "send_time", "p_FT", "measured_p_FS", "measured_quaternion_FS", "applied_time"
+        "sim_time",
+        "send_time",
+        "p_FT",
+        "measured_p_FS",
+        "measured_quaternion_FS",
+        "applied_time",
     ],
 }
 
