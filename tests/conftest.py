@@ -27,6 +27,7 @@ TIERS = {
         "test_cli.py",
         "test_interrupts.py",
         "hil/test_bad_input.py",
+        "test_show_and_set.py",
     ),
 }
 _TESTS = Path(__file__).resolve().parent
