@@ -25,13 +25,15 @@ import tempfile
 from collections.abc import Callable
 from pathlib import Path
 
+from saros_drake.hil.record import RECORD_FILE
 from saros_drake.outputs.log_files import write_log
 from saros_drake.outputs.protocol import PROTOCOL_FILE, ProtocolExtras, write_protocol
 from saros_drake.scenarios import run_scenario
 
 REPLAY_FILE = "replay.html"
-#: The names a run writes besides its figures (``saros hil`` adds timing.csv).
-RUN_FILE_NAMES = ("log.csv", "log.npz", REPLAY_FILE, PROTOCOL_FILE, "timing.csv")
+#: The names a run writes besides its figures (``saros hil`` adds timing.csv
+#: and its link record).
+RUN_FILE_NAMES = ("log.csv", "log.npz", REPLAY_FILE, PROTOCOL_FILE, "timing.csv", RECORD_FILE)
 #: The figures' formats that ``--force`` recognises as a run's.
 _FIGURE_SUFFIXES = (".png", ".svg", ".pdf")
 #: The hidden folder a run's files are written in before they are renamed.
