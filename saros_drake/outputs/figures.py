@@ -166,9 +166,7 @@ def write_figures(result, out_dir: Path, *, formats=("png",), dpi: float = DPI) 
     plot = _Plotter(result, log)
     paths = {}
     for kind, file_name in FIGURE_FILES.items():
-        written = _save(_DRAW[kind](plot), out_dir / file_name, formats, dpi)
-        for index, (suffix, path) in enumerate(written.items()):
-            paths[kind if index == 0 else f"{kind}.{suffix}"] = path
+        paths.update(_save(_DRAW[kind](plot), kind, out_dir / file_name, formats, dpi))
     return paths
 
 
@@ -229,24 +227,28 @@ def attitude_error_comparison(log, name: str, other_log, other_name: str) -> Fig
 
 def write_attitude_error_comparison(
     log, name: str, other_log, other_name: str, out_dir: Path, *, formats=("png",), dpi=DPI
-) -> Path:
+) -> dict[str, Path]:
     """Writes :func:`attitude_error_comparison` as :data:`COMPARISON_FILE`
-    into ``out_dir``, in each of ``formats`` at ``dpi`` (as
-    :func:`write_figures`); returns the path of the first format's file."""
+    into ``out_dir``, in each of ``formats`` at ``dpi``; returns label ->
+    path as :func:`write_figures` does, the label ``attitude_error_comparison``."""
     formats, dpi = checked_formats(formats), checked_dpi(dpi)
     figure = attitude_error_comparison(log, name, other_log, other_name)
-    return next(iter(_save(figure, Path(out_dir) / COMPARISON_FILE, formats, dpi).values()))
+    return _save(figure, "attitude_error_comparison", Path(out_dir) / COMPARISON_FILE, formats, dpi)
 
 
-def _save(figure: Figure, path: Path, formats: tuple[str, ...], dpi: float) -> dict[str, Path]:
+def _save(
+    figure: Figure, label: str, path: Path, formats: tuple[str, ...], dpi: float
+) -> dict[str, Path]:
     """Writes ``figure`` in each format, ``path`` with its suffix; returns
-    format -> path."""
+    ``{label: path}`` for the first format, ``{label.suffix: path}`` for
+    the others."""
     paths = {}
-    for suffix in formats:
-        paths[suffix] = path.with_suffix(f".{suffix}")
+    for index, suffix in enumerate(formats):
+        written = path.with_suffix(f".{suffix}")
         # PIL's options apply to the PNG alone.
         options = {"pil_kwargs": {"compress_level": PNG_COMPRESSION}} if suffix == "png" else {}
-        figure.savefig(paths[suffix], dpi=dpi, **options)
+        figure.savefig(written, dpi=dpi, **options)
+        paths[label if index == 0 else f"{label}.{suffix}"] = written
     figure.clear()  # drop the artists now; the figure is not in pyplot's registry.
     return paths
 

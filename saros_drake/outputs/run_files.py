@@ -153,6 +153,7 @@ def write_run_files(
     replay: bool = True,
     extras: ProtocolExtras | None = None,
     more_files: Callable[[Path], dict[str, Path]] | None = None,
+    figure_options: dict | None = None,
 ) -> dict[str, Path]:
     """Writes the run's files into ``out_dir`` (created if missing).
 
@@ -160,6 +161,8 @@ def write_run_files(
         more_files: writes files beyond the result's into the folder it is
             given and returns label -> path of each (``saros hil``'s
             timing.csv); they are renamed into ``out_dir`` with the others.
+        figure_options: keyword arguments of ``figures.write_figures`` for
+            every figure (``formats``, ``dpi``).
 
     Returns:
         label -> path of every file written, the protocol last.
@@ -183,10 +186,12 @@ def write_run_files(
         # The figures need two samples: a run stopped within its first log
         # period has one, and its protocol says there are no figures.
         if len(result.log["time"]) >= 2:
-            for label, path in write_figures(result, staging).items():
+            options = figure_options or {}
+            for label, path in write_figures(result, staging, **options).items():
                 place(label, path)
             if result.config.scenario.compare_with:
-                place("attitude_error_comparison", write_comparison(result, staging))
+                for label, path in write_comparison(result, staging, **options).items():
+                    place(label, path)
         if replay:
             from saros_drake.outputs.replay import write_replay
 
@@ -201,9 +206,10 @@ def write_run_files(
     return files
 
 
-def write_comparison(result, out_dir: Path) -> Path:
+def write_comparison(result, out_dir: Path, **figure_options) -> dict[str, Path]:
     """Runs the scenario ``result`` is compared with, as long as ``result``
-    ran, and writes both runs' attitude errors on one plot into ``out_dir``.
+    ran, and writes both runs' attitude errors on one plot into ``out_dir``
+    (label -> path, per format of ``figure_options``).
 
     Raises:
         ConfigError: naming the scenario, if it cannot be run.
@@ -213,5 +219,10 @@ def write_comparison(result, out_dir: Path) -> Path:
     scenario = result.config.scenario
     other = run_scenario(scenario.compare_with, duration=result.sim_time)
     return write_attitude_error_comparison(
-        result.log, scenario.name, other.log, other.config.scenario.name, Path(out_dir)
+        result.log,
+        scenario.name,
+        other.log,
+        other.config.scenario.name,
+        Path(out_dir),
+        **figure_options,
     )
