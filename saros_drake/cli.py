@@ -177,6 +177,30 @@ def _realtime_rate(text: str) -> float:
     return value
 
 
+def _figure_formats(text: str) -> tuple[str, ...]:
+    from saros_drake.outputs.figures import checked_formats
+
+    try:
+        return checked_formats([name.strip() for name in text.split(",")])
+    except ValueError as error:
+        raise argparse.ArgumentTypeError(str(error)) from None
+
+
+def _figure_dpi(text: str) -> float:
+    from saros_drake.outputs.figures import checked_dpi
+
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"must be a number of dots per inch, got {text!r}"
+        ) from None
+    try:
+        return checked_dpi(value)
+    except ValueError as error:
+        raise argparse.ArgumentTypeError(str(error)) from None
+
+
 def _print_judgement(result) -> None:
     """A FATAL line if the run stopped early, then every criterion."""
     if result.error:
@@ -236,7 +260,12 @@ def _run(args, interruption: Interruption) -> int:
             stop=interruption.reason,
         )
         progress.close()
-        files = write_run_files(result, out_dir, replay=not args.no_replay)
+        figure_options = {"formats": args.format}
+        if args.dpi is not None:
+            figure_options["dpi"] = args.dpi
+        files = write_run_files(
+            result, out_dir, replay=not args.no_replay, figure_options=figure_options
+        )
     except KeyboardInterrupt:
         with contextlib.suppress(OSError):
             out_dir.rmdir()  # only if nothing was written: no empty folder left behind
@@ -252,7 +281,7 @@ def _run(args, interruption: Interruption) -> int:
     print(f"  log:      {files['log']} (and log.npz)")
     if "replay" in files:
         print(f"  replay:   {files['replay']} (open in a browser, no server needed)")
-    figures = sorted(path.name for path in files.values() if path.suffix == ".png")
+    figures = sorted(path.name for path in files.values() if path.suffix[1:] in args.format)
     print(f"  figures:  {', '.join(figures)}")
     if interruption.signum is not None and not result.stopped:
         print(f"{interruption.reason()} came after the simulation's end: the run is complete")
@@ -536,6 +565,19 @@ def build_parser() -> argparse.ArgumentParser:
         help="override a field of the scenario by its dotted path, VALUE in YAML "
         "(repeatable): --set attitude_control.kp=[50,50,50] --set "
         "scenario.criteria[0].threshold=2e-3; 'saros show' lists every field",
+    )
+    run.add_argument(
+        "--format",
+        type=_figure_formats,
+        default="png",
+        metavar="FORMATS",
+        help="the figures' file formats, comma-separated, of png, svg, pdf (default: png)",
+    )
+    run.add_argument(
+        "--dpi",
+        type=_figure_dpi,
+        metavar="N",
+        help="resolution of the PNG figures in dots per inch, 30 to 600 (default 150)",
     )
     run.set_defaults(handler=_run)
 

@@ -4,8 +4,11 @@ the attitude error comparison of two runs draws both, with their data."""
 
 import dataclasses
 import re
+import subprocess
+import sys
 import time
 import warnings
+from pathlib import Path
 
 import matplotlib.image
 import matplotlib.pyplot as plt
@@ -17,7 +20,9 @@ from saros_drake.config import Event
 from saros_drake.outputs.figures import (
     COMPARISON_FILE,
     DPI,
+    DPI_RANGE,
     FIGURE_FILES,
+    FORMATS,
     REPORT_FIGURES,
     _length_unit,
     _tag_rows,
@@ -209,6 +214,11 @@ def test_a_run_compared_with_another_writes_the_comparison_figure(short_run, tmp
     assert path == tmp_path / COMPARISON_FILE
     _assert_readable_picture(path, min_coloured=0.002)
     assert f"({COMPARISON_FILE})" in files["protocol"].read_text()
+    # In every format asked, as the other figures.
+    vector = write_run_files(
+        result, tmp_path / "svg", replay=False, figure_options={"formats": ("svg",)}
+    )
+    assert vector["attitude_error_comparison"] == tmp_path / "svg" / "attitude_error_comparison.svg"
     # A run that names none writes none.
     assert COMPARISON_FILE not in {
         p.name for p in write_run_files(short_run, tmp_path / "plain", replay=False).values()
@@ -262,3 +272,61 @@ def test_bad_formats_and_resolutions_are_named(short_run, tmp_path, options, mes
     with pytest.raises(ValueError, match=re.escape(message)):
         write_figures(short_run, tmp_path, **options)
     assert not any(tmp_path.iterdir())
+
+
+SAROS = Path(sys.executable).with_name("saros")
+
+
+def _saros_run(*options, out):
+    return subprocess.run(
+        [str(SAROS), "run", "test6", "--duration", "1", "--no-replay", "--out", str(out), *options],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+
+
+def test_saros_run_writes_the_formats_and_resolution_asked(tmp_path):
+    run = _saros_run("--format", "svg,pdf", out=tmp_path / "vector")
+    assert run.returncode in (0, 1), run.stderr
+    names = {path.name for path in (tmp_path / "vector").iterdir()}
+    for file_name in DOCUMENTED.values():
+        stem = Path(file_name).stem
+        assert {f"{stem}.svg", f"{stem}.pdf"} <= names and file_name not in names
+    assert "roll.svg" in run.stdout and "roll.pdf" in run.stdout
+
+    run = _saros_run("--dpi", "100", out=tmp_path / "coarse")
+    assert run.returncode in (0, 1), run.stderr
+    assert matplotlib.image.imread(tmp_path / "coarse" / "roll.png").shape[:2] == (450, 1000)
+
+
+@pytest.mark.parametrize(
+    "option, value, message",
+    [
+        ("--format", "gif", "format 'gif' is not one of png, svg, pdf"),
+        ("--format", "png,png", "format 'png' is named twice"),
+        ("--format", "", "format '' is not one of"),
+        ("--dpi", "x", "must be a number of dots per inch, got 'x'"),
+        ("--dpi", "0", "dpi must be within 30..600"),
+        ("--dpi", "1e4", "dpi must be within 30..600"),
+        ("--dpi", "nan", "dpi must be finite"),
+    ],
+)
+def test_saros_run_refuses_bad_figure_options_naming_them(tmp_path, option, value, message):
+    run = _saros_run(option, value, out=tmp_path / "out")
+    assert run.returncode == 2
+    assert "Traceback" not in run.stderr and "running" not in run.stdout
+    (line,) = run.stderr.strip().splitlines()
+    assert f"argument {option}: {message}" in line
+    assert not (tmp_path / "out").exists()
+
+
+def test_saros_run_help_gives_the_figures_own_defaults():
+    text = " ".join(
+        subprocess.run(
+            [str(SAROS), "run", "--help"], capture_output=True, text=True, timeout=60
+        ).stdout.split()
+    )
+    low, high = DPI_RANGE
+    assert f"{low} to {high} (default {DPI})" in text
+    assert f"of {', '.join(FORMATS)} (default: png)" in text
