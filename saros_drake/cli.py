@@ -487,6 +487,11 @@ def _bench(args) -> int:
     from saros_drake.bench import bench_scenarios
     from saros_drake.config import ConfigError
 
+    if args.scenarios == ["hil"] and args.prediction:
+        from saros_drake.hil.prediction import bench_prediction
+
+        bench_prediction()
+        return EXIT_OK
     if args.scenarios == ["hil"]:
         from saros_drake.bench import bench_hil
 
@@ -720,6 +725,13 @@ def build_parser() -> argparse.ArgumentParser:
     )
     bench.add_argument(
         "--no-profile", action="store_true", help="skip the per-system time breakdown"
+    )
+    bench.add_argument(
+        "--prediction",
+        action="store_true",
+        help="with 'hil': the target predictor's acceptance, two runs of 21 s against "
+        "saros epos-mock --latency 0.02 with the target moving at 1 cm/s for 20 s, "
+        "with and without hil.target_prediction, and their tracking errors",
     )
     bench.set_defaults(handler=_bench)
     return parser

@@ -7,7 +7,7 @@ from dataclasses import dataclass, field
 
 from pydrake.geometry import Meshcat
 from pydrake.systems.framework import DiagramBuilder, InputPort, OutputPort
-from pydrake.systems.primitives import Adder, PassThrough
+from pydrake.systems.primitives import Adder, LogVectorOutput, PassThrough, VectorLogSink
 
 from saros_drake.config import ConfigError, SarosConfig
 from saros_drake.diagram import INPUT_NAMES, OUTPUT_NAMES, Saros, add_saros, build_exported
@@ -128,6 +128,11 @@ class HilSaros:
     publisher: EposPublisher
     inputs: dict[str, InputPort]
     outputs: dict[str, OutputPort]
+    #: The facility's target as the arm gets it (the receiver's output,
+    #: predicted with ``hil.target_prediction``), every log period: the
+    #: scenario's log has the sequencer's target_position_W, which a HIL
+    #: run with ``hil.target_source: facility`` does not use.
+    target_logger: VectorLogSink | None = None
 
     # The scenario runner reads these from a Saros; delegate them.
     @property
@@ -227,6 +232,10 @@ def add_hil_saros(
         }
     )
     assert tuple(inputs) == INPUT_NAMES and tuple(outputs)[: len(OUTPUT_NAMES)] == OUTPUT_NAMES
+    target_logger = LogVectorOutput(
+        receiver.GetOutputPort("target_position_W"), builder, config.scenario.log_period
+    )
+    target_logger.set_name("facility target log")
     return HilSaros(
         saros=saros,
         receiver=receiver,
@@ -234,6 +243,7 @@ def add_hil_saros(
         publisher=publisher,
         inputs=inputs,
         outputs=outputs,
+        target_logger=target_logger,
     )
 
 

@@ -77,6 +77,10 @@ class HilResult:
     #: Why the real-time drive ended the run ("" when it did not): an abort,
     #: or a run that never closed the loop.
     drive_error: str = ""
+    #: The facility's target as the arm got it, every log period: "time"
+    #: (s) and "target_position_W" (m, in W; predicted with
+    #: hil.target_prediction).
+    target_log: dict[str, np.ndarray] = field(default_factory=dict)
 
     def summary_lines(self) -> list[str]:
         rejected = {k: v for k, v in self.receiver.rejected.items() if v}
@@ -178,6 +182,7 @@ def run_hil(
         captured["clamps"] = (
             hil_saros.publisher.GetOutputPort("clamp_counts").Eval(publisher_context).copy()
         )
+        captured["target_log"] = facility_target_log(hil_saros, root)
         captured["drive_error"] = ""
         if summary.aborted:
             captured["drive_error"] = f"aborted: {summary.abort_reason}"
@@ -208,7 +213,14 @@ def run_hil(
         local_address=tuple(link.receiver.address[:2]),
         delay=DelaySummary.of(round_trips(record)[1] if record is not None else np.zeros(0)),
         drive_error=captured.get("drive_error", ""),
+        target_log=captured.get("target_log", {}),
     )
+
+
+def facility_target_log(hil_saros, root_context) -> dict[str, np.ndarray]:
+    """The HIL diagram's log of the target the arm got (``HilSaros.target_logger``)."""
+    data = hil_saros.target_logger.FindLog(root_context)
+    return {"time": data.sample_times().copy(), "target_position_W": data.data().T.copy()}
 
 
 def round_trips(record: LinkRecord) -> tuple[np.ndarray, np.ndarray]:
