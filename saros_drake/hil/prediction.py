@@ -16,11 +16,15 @@ should be where the real target is at T_applied(t):
 
 with p_true the emulator's motion (``--move``, known exactly). Without the
 predictor this is the target's speed times the loop's delay (the latency,
-the target state's age and the wait until our next cycle reads it). The
-arm's own error, |end_effector_position_W(t) − p_true(T_applied(t))|, is
-reported too: it adds the arm's lag behind any moving target (ruckig plans
-to the target at rest every 1/8 s: about 3.4 mm at 1 cm/s), which no
-prediction of the target removes and which is the same in both runs.
+the target state's age and the wait until our next cycle reads it).
+
+The arm's error, |end_effector_position_W(t) − p_true(T_applied(t))|, adds
+the arm's own lag behind any moving target (ruckig plans to the target at
+rest every 1/8 s: about 3.4 mm at 1 cm/s), which no prediction of the
+target removes. To separate the two, the same scenario also runs offline
+with no loop at all, its target the true one at T_applied(t) (the *ideal*
+arm): the arm's deviation from it, |p_WE(t) − p_WE,ideal(t)|, is the part
+of the arm's error the loop causes.
 
 The arm starts at the target (its joints at the inverse kinematics of the
 handle), so the target is reached from the start and the motion can begin
@@ -89,17 +93,26 @@ class TrackingErrors:
     target_max: float
     arm_rms: float
     arm_max: float
+    #: The ideal arm's error against the true target, and the arm's
+    #: deviation from the ideal arm: the loop's part of the arm's error.
+    ideal_arm_rms: float
+    arm_loop_rms: float
+    arm_loop_max: float
     round_trip_p50: float
     realtime_factor: float
 
-    def line(self) -> str:
+    def lines(self) -> list[str]:
         label = "with the predictor" if self.prediction else "without the predictor"
-        return (
-            f"{label:<24} target error RMS {self.target_rms * 1e3:7.4f} mm, max "
-            f"{self.target_max * 1e3:7.4f} mm; arm (end effector) RMS {self.arm_rms * 1e3:6.3f} "
-            f"mm, max {self.arm_max * 1e3:6.3f} mm; round trip p50 "
-            f"{self.round_trip_p50 * 1e3:.2f} ms ({self.samples} samples)"
-        )
+        return [
+            f"{label}: round trip p50 {self.round_trip_p50 * 1e3:.2f} ms, {self.samples} "
+            f"samples, real-time factor {self.realtime_factor:.4f}",
+            f"  target given to the arm vs the true target: RMS {self.target_rms * 1e3:.4f} mm, "
+            f"max {self.target_max * 1e3:.4f} mm",
+            f"  arm's deviation from the ideal arm (the loop's part): RMS "
+            f"{self.arm_loop_rms * 1e3:.4f} mm, max {self.arm_loop_max * 1e3:.4f} mm",
+            f"  arm (end effector) vs the true target: RMS {self.arm_rms * 1e3:.3f} mm, max "
+            f"{self.arm_max * 1e3:.3f} mm (the ideal arm: RMS {self.ideal_arm_rms * 1e3:.3f} mm)",
+        ]
 
 
 def applied_times(hil) -> tuple[np.ndarray, np.ndarray]:
@@ -126,6 +139,43 @@ def applied_times(hil) -> tuple[np.ndarray, np.ndarray]:
     return sim[keep], applied[keep]
 
 
+def _truth(t: np.ndarray, sim, applied, first_chaser_time: float, move_for: float):
+    """(p_true(T_applied(t)), how far the target had moved by then in s)."""
+    when = np.interp(t, sim, applied)  # T_applied(t), the emulator's clock (= ours)
+    moved = np.clip(when - first_chaser_time - MOVE_AFTER, 0.0, move_for)
+    return np.asarray(TARGET_F) + moved[:, None] * np.asarray(VELOCITY_F), moved
+
+
+def ideal_end_effector(config, truth_at, times: np.ndarray) -> np.ndarray:
+    """p_WE at ``times`` of ``config`` run offline (no loop), its target
+    ``truth_at(t)`` (held linearly between 4 ms samples)."""
+    import dataclasses
+
+    from pydrake.systems.primitives import PassThrough, TrajectorySource
+    from pydrake.trajectories import PiecewisePolynomial
+
+    from saros_drake.diagram import add_saros
+    from saros_drake.scenarios import execute_scenario
+
+    end = float(times[-1])
+    knots = np.arange(0.0, end + 0.008, 0.004)
+    source = PiecewisePolynomial.FirstOrderHold(knots, truth_at(knots).T)
+
+    def add(builder, config, meshcat):
+        saros = add_saros(builder, config, meshcat)
+        target = builder.AddSystem(TrajectorySource(source))
+        builder.Connect(target.get_output_port(), saros.inputs["target_position_W"])
+        unused = builder.AddSystem(PassThrough(3))  # the sequencer's target goes nowhere
+        inputs = dict(saros.inputs, target_position_W=unused.get_input_port())
+        return dataclasses.replace(saros, inputs=inputs)
+
+    result, _ = execute_scenario(
+        config, drive=lambda simulator, *_: simulator.AdvanceTo(end), add=add
+    )
+    assert np.array_equal(result.log["time"], times)
+    return result.log["end_effector_position_W"]
+
+
 def tracking_errors(hil, first_chaser_time: float, move_for: float) -> TrackingErrors:
     """The errors of a run against the emulator's motion (module docstring)."""
     log = hil.result.log
@@ -133,22 +183,34 @@ def tracking_errors(hil, first_chaser_time: float, move_for: float) -> TrackingE
     targets = hil.target_log["target_position_W"]
     assert np.array_equal(hil.target_log["time"], t)
     sim, applied = applied_times(hil)
-    when = np.interp(t, sim, applied)  # T_applied(t), the emulator's clock (= ours)
-    moved = np.clip(when - first_chaser_time - MOVE_AFTER, 0.0, move_for)
-    truth = np.asarray(TARGET_F) + moved[:, None] * np.asarray(VELOCITY_F)
+    truth, moved = _truth(t, sim, applied, first_chaser_time, move_for)
     window = (moved >= SETTLE) & (moved < move_for) & (t >= sim[0]) & (t <= sim[-1])
-    target = np.linalg.norm(targets[window] - truth[window], axis=1)
-    arm = np.linalg.norm(log["end_effector_position_W"][window] - truth[window], axis=1)
+    ideal = ideal_end_effector(
+        hil.result.config, lambda x: _truth(x, sim, applied, first_chaser_time, move_for)[0], t
+    )
+    p_WE = log["end_effector_position_W"]
+
+    def norms(a, b):
+        return np.linalg.norm(a[window] - b[window], axis=1)
+
+    target, arm, loop = norms(targets, truth), norms(p_WE, truth), norms(p_WE, ideal)
     return TrackingErrors(
         prediction=hil.result.config.hil.target_prediction,
         samples=int(window.sum()),
-        target_rms=float(np.sqrt(np.mean(target**2))),
+        target_rms=_rms(target),
         target_max=float(target.max()),
-        arm_rms=float(np.sqrt(np.mean(arm**2))),
+        arm_rms=_rms(arm),
         arm_max=float(arm.max()),
+        ideal_arm_rms=_rms(norms(ideal, truth)),
+        arm_loop_rms=_rms(loop),
+        arm_loop_max=float(loop.max()),
         round_trip_p50=hil.delay.p50,
         realtime_factor=hil.timing.realtime_factor,
     )
+
+
+def _rms(values: np.ndarray) -> float:
+    return float(np.sqrt(np.mean(values**2)))
 
 
 def _saros_command() -> list[str]:
@@ -211,13 +273,18 @@ def bench_prediction(move_for: float = 20.0) -> tuple[TrackingErrors, TrackingEr
         f"first {SETTLE:g} s"
     )
     without = run_against_the_emulator(False, move_for)
-    print(without.line(), flush=True)
+    print("\n".join(without.lines()), flush=True)
     with_ = run_against_the_emulator(True, move_for)
-    print(with_.line())
-    ratio = without.target_rms / with_.target_rms if with_.target_rms > 0 else math.inf
-    arm = without.arm_rms / with_.arm_rms if with_.arm_rms > 0 else math.inf
+    print("\n".join(with_.lines()))
+
+    def ratio(name: str) -> float:
+        a, b = getattr(without, name), getattr(with_, name)
+        return a / b if b > 0 else math.inf
+
     print(
-        f"target error RMS {ratio:.1f}x smaller with the predictor; the arm's {arm:.2f}x "
-        "(its own lag behind a moving target is the same in both)"
+        f"with the predictor: the target error {ratio('target_rms'):.1f}x smaller (RMS), the "
+        f"loop's part of the arm's error {ratio('arm_loop_rms'):.1f}x, the arm's error against "
+        f"the true target {ratio('arm_rms'):.2f}x (the rest of it is the arm's own lag, as "
+        "without any loop)"
     )
     return without, with_

@@ -148,3 +148,22 @@ def test_saros_epos_mock_help_through_the_entry_point(saros):
     assert run.stdout.startswith("usage: saros epos-mock")
     for option in ("--listen", "--reply", "--rate", "--key-file", "--delay", "--silent-for"):
         assert option in run.stdout
+
+
+def test_saros_replay_bad_input_exits_2_in_one_line(saros, tmp_path):
+    (tmp_path / "not-a-run").mkdir()
+    (tmp_path / "broken").mkdir()
+    (tmp_path / "broken" / "link_record.npz").write_bytes(b"not a zip")
+    for folder, named in (
+        ("missing", "no link_record.npz"),
+        ("not-a-run", "no link_record.npz"),
+        ("broken", "cannot read the link record"),
+    ):
+        run = subprocess.run(
+            [*saros, "replay", str(tmp_path / folder)], capture_output=True, text=True, timeout=60
+        )
+        assert run.returncode == 2, run.stdout + run.stderr
+        assert "Traceback" not in run.stderr and run.stdout == ""
+        (line,) = run.stderr.splitlines()
+        assert line.startswith("saros replay: error: ") and named in line, line
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["broken", "not-a-run"]

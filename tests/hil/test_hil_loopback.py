@@ -16,10 +16,15 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from saros_drake.config import ConfigError
 from saros_drake.hil.diagram import HilLink
-from saros_drake.hil.receiver import AlertPrinter
-from saros_drake.hil.run import hil_config, run_hil
+from saros_drake.hil.prediction import run_against_the_emulator
+from saros_drake.hil.receiver import VERDICTS, AlertPrinter
+from saros_drake.hil.record import RECORD_FILE, RecordedLink
+from saros_drake.hil.replay import prepare_replay, replay_run
+from saros_drake.hil.run import hil_config, run_hil, write_link_record
 from saros_drake.hil.sockets import free_udp_port
+from saros_drake.outputs.log_files import write_log
 from saros_drake.scenarios import resolve_scenario
 
 README = Path(__file__).resolve().parents[2] / "README.md"
@@ -543,3 +548,112 @@ def test_with_a_key_the_loop_closes_and_forgeries_are_counted(epos_mock, tmp_pat
     assert sum(receiver.rejected.values()) == 2000
     targets = hil.result.log["target_position_W"]
     np.testing.assert_array_equal(targets, np.tile([1.8, 0.0, 1.5], (len(targets), 1)))
+
+
+# --------------------------------------------------------------------------
+# Record and replay; the loop's delay and the predictor
+
+#: Every fault the emulator injects on the target states but corruption.
+FAULTS = ("--drop", "7", "--duplicate", "5", "--delay", "11:0.006", "--reorder", "13")
+
+
+def _compare_logs(original: Path, replayed: Path) -> dict[str, float]:
+    """max |Δ| of every signal of two log.npz files (the same signals)."""
+    with np.load(original) as a, np.load(replayed) as b:
+        assert sorted(a.files) == sorted(b.files)
+        return {name: float(np.max(np.abs(a[name] - b[name]), initial=0.0)) for name in a.files}
+
+
+def test_a_run_with_faults_is_replayed_offline_exactly(epos_mock, tmp_path, saros):
+    """saros hil against an emulator dropping, duplicating, delaying and
+    reordering target states; saros replay of its folder reproduces every
+    logged signal within 1e-9, with the same verdict."""
+    mock = epos_mock("--rate", "250", "--latency", "0.01", *FAULTS)
+    run = tmp_path / "run"
+    hil = subprocess.run(
+        [*saros, "hil", "test6", "--epos", mock.epos, "--duration", "3", "--out", str(run)]
+        + ["--no-replay"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    stats = mock.stop()
+    assert "Traceback" not in hil.stderr and hil.returncode in (0, 1), hil.stdout + hil.stderr
+    for fault in ("drop", "duplicate", "delay", "reorder"):
+        assert int(stats[f"faults_{fault}"]) >= 5, stats
+    # The record kept every datagram, each with the receiver's verdict.
+    record = RecordedLink.load(run / RECORD_FILE)
+    verdicts = record["in_verdict"].tolist()  # (it went on sending after the run)
+    assert -1 not in verdicts and verdicts.count(0) > 300
+    assert verdicts.count(VERDICTS["duplicate"]) >= 20
+    assert verdicts.count(VERDICTS["out_of_order"]) >= 5
+    assert len(record["out_size"]) == int(stats["received"])
+    replay = subprocess.run(
+        [*saros, "replay", str(run), "--out", str(tmp_path / "replay"), "--no-replay"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    print(replay.stdout)
+    assert "Traceback" not in replay.stderr, replay.stderr
+    assert "REPRODUCED" in replay.stdout and "NOT REPRODUCED" not in replay.stdout
+    assert replay.returncode == hil.returncode  # the same verdict of the same run
+    differences = _compare_logs(run / "log.npz", tmp_path / "replay" / "log.npz")
+    print(f"max |Δ| over {len(differences)} signals: {max(differences.values()):.3g}")
+    assert max(differences.values()) <= 1e-9, differences
+    protocol = (tmp_path / "replay" / "protocol.md").read_text()
+    assert "Replay of a HIL run" in protocol and "REPRODUCED" in protocol
+    # The run's protocol and timing.csv say the loop's delay: 10 ms of
+    # latency, the wait for our next cycle (< 4 ms), the emulator's grid.
+    text = (run / "protocol.md").read_text()
+    (line,) = [row for row in text.splitlines() if row.startswith("| round-trip delay")]
+    p50 = float(line.split("|")[2].split("/")[0])
+    assert 10.0 <= p50 <= 16.0, line
+    rows = _rows(run / "timing.csv")
+    delays = [float(row["round_trip_s"]) for row in rows if row["round_trip_s"]]
+    assert len(delays) > 0.9 * len(rows) and 0.010 <= np.median(delays) <= 0.016
+
+
+def test_a_signed_run_with_a_stall_is_replayed_exactly(epos_mock, tmp_path):
+    key_file = tmp_path / "key"
+    key_file.write_text("fedcba9876543210" * 4 + "\n")
+    mock = epos_mock(
+        "--rate", "100", "--key-file", str(key_file), "--drop", "9", "--duplicate", "4"
+    )
+    config, link = _open(
+        _reach_config(3.0), io.StringIO(), epos_address=mock.epos, key_file=str(key_file)
+    )
+
+    def stall(cycle):
+        if cycle == 250:
+            time.sleep(0.15)
+
+    hil = _run(config, link, stall=stall)
+    mock.stop()
+    assert hil.timing.cycles_missed >= 30 and hil.receiver.accepted > 100
+    run = tmp_path / "run"
+    run.mkdir()
+    write_log(hil.result.log, run)
+    write_link_record(hil, run / RECORD_FILE)
+    replay = replay_run(run)
+    print("\n" + "\n".join(replay.lines()))
+    assert replay.reproduced and replay.max_difference <= 1e-9
+    assert replay.chaser_states == hil.sent.sent and replay.verdicts_differing == 0
+    for name, values in hil.result.log.items():
+        assert np.max(np.abs(replay.result.log[name] - values), initial=0.0) <= 1e-9, name
+    with pytest.raises(ConfigError, match="signed"):
+        prepare_replay(run, key_file=str(tmp_path / "no-such-key"))
+
+
+def test_the_predictor_takes_the_loop_delay_out_of_the_arms_target():
+    """The shorter form of `saros bench hil --prediction`: 4 s of motion at
+    1 cm/s against 20 ms of latency, with and without the predictor."""
+    without = run_against_the_emulator(False, 4.0)
+    with_ = run_against_the_emulator(True, 4.0)
+    print("\n" + "\n".join(without.lines() + with_.lines()))
+    # 20 ms of latency, the wait for our next cycle (< 4 ms), the grid (1 ms).
+    for run in (without, with_):
+        assert 0.020 <= run.round_trip_p50 <= 0.026 and run.samples >= 90
+    assert with_.target_rms * 3 <= without.target_rms  # measured 20-120x
+    assert with_.arm_loop_rms * 3 <= without.arm_loop_rms  # measured 30x
+    assert with_.arm_rms < without.arm_rms

@@ -1,6 +1,7 @@
 """The EPOS publisher, receiver, safety supervisor and pacing, each alone,
 with fake sockets and a fake clock: exact, fast, deterministic."""
 
+import io
 import math
 
 import numpy as np
@@ -11,7 +12,7 @@ from pydrake.systems.analysis import Simulator
 from saros_drake.config import HilConfig
 from saros_drake.hil.publisher import EposPublisher, LinkFlags
 from saros_drake.hil.realtime import DeadlineMonitor, run_paced
-from saros_drake.hil.receiver import REJECTION_KINDS, EposReceiver, LinkRules
+from saros_drake.hil.receiver import REJECTION_KINDS, AlertPrinter, EposReceiver, LinkRules
 from saros_drake.hil.safety import SafetySupervisor
 from saros_drake.hil.wire import ChaserState, Status, TargetState, pack, unpack
 from saros_drake.kinematics import rotation_from_attitude_angles
@@ -239,6 +240,81 @@ def test_receiver_goes_stale_and_maps_F_into_W():
         context.SetTime(t)
         assert receiver.GetOutputPort("stale").Eval(context)[0] == stale, t
     assert receiver.GetOutputPort("status").Eval(context)[0] == float(Status.TARGET_STALE)
+
+
+def _echoing(n, *, applied_sequence, p0=(1.8, 0.0, 1.5), v=(0.0, 0.01, 0.0)):
+    """Target state n of a facility whose clock is 10 s ahead of ours, at
+    50 Hz, the point moving at v, echoing ``applied_sequence`` as applied
+    5 ms before it sent this one."""
+    send_time = 10.0 + 0.02 * n
+    p = np.add(p0, np.multiply(0.02 * n, v))
+    return pack(
+        TargetState(
+            n,
+            0.0,
+            send_time,
+            p,
+            False,
+            applied_valid=True,
+            applied_sequence=applied_sequence,
+            applied_time=send_time - 0.005,
+        )
+    )
+
+
+@pytest.mark.parametrize("prediction", [False, True])
+def test_the_round_trip_and_the_prediction(prediction):
+    """Round trip = (T4 − T1) − (T3 − T2) whatever the two clocks' offset;
+    the predictor extrapolates by the time since the read plus the round
+    trip. Target state n is read at T4 = 0.04 + 0.02 n (our clock: the
+    fake socket's read time is the update's time) and echoes chaser state
+    20 n + 10, sent (FakeSocket.sent_at) at T1 = 0.01 + 0.02 n: 25 ms."""
+    config = HilConfig(epos_address="127.0.0.1:25000", target_prediction=prediction)
+    receiver, simulator, socket = _receiver(config)
+    context = simulator.get_mutable_context()
+    for n in range(10):
+        t = 0.04 + 0.02 * n
+        _step(simulator, t - PERIOD)
+        socket.waiting = [(_echoing(n, applied_sequence=20 * n + 10), PEER)]
+        _step(simulator, t)
+    state = receiver.receiver_state(context)
+    assert state.accepted == 10 and state.round_trip_samples == 10
+    assert [v for v, _ in socket.verdicts] == [0] * 10
+    np.testing.assert_allclose([r for _, r in socket.verdicts], 0.025, atol=1e-12)
+    assert abs(state.round_trip - 0.025) < 1e-12
+    np.testing.assert_allclose(state.velocity_F, [0.0, 0.01, 0.0], atol=1e-9)
+    last = np.array([1.8, 0.0, 1.5]) + 0.18 * np.array([0.0, 0.01, 0.0])
+    read_at = 0.04 + 0.02 * 9
+    probe = context.Clone()
+    for since, horizon in ((0.0, 0.025), (0.01, 0.035), (10.0, 0.25)):  # capped at 0.25 s
+        probe.SetTime(read_at + since)
+        expected = last + (horizon * np.array([0.0, 0.01, 0.0]) if prediction else 0.0)
+        np.testing.assert_allclose(
+            receiver.GetOutputPort("target_position_W").Eval(probe), expected, atol=1e-12
+        )
+    # An echo of a chaser state we never sent (or 2 s ago): no round trip.
+    _step(simulator, read_at + 0.02 - PERIOD)
+    socket.waiting = [(_echoing(10, applied_sequence=10**6), PEER)]
+    _step(simulator, read_at + 0.02)
+    state = receiver.receiver_state(context)
+    assert state.accepted == 11 and math.isnan(socket.verdicts[-1][1])
+    assert state.round_trip_samples == 10 and abs(state.round_trip - 0.025) < 1e-12
+
+
+def test_a_wire_version_mismatch_is_one_line_at_the_first_datagram():
+    stream = io.StringIO()
+    receiver, simulator, socket = _receiver(alerts=AlertPrinter(stream=stream))
+    old = bytearray(_target(1))
+    old[4] = 1  # a version-1 facility
+    socket.waiting = [(bytes(old), PEER)] * 3
+    _step(simulator, 0.0)
+    socket.waiting = [(bytes(old), PEER)] * 3
+    _step(simulator, 0.1)
+    state = receiver.receiver_state(simulator.get_context())
+    assert state.rejected["version"] == 6 and state.accepted == 0
+    (line,) = stream.getvalue().splitlines()  # printed by t = 0.1 s, once
+    assert "WIRE VERSION MISMATCH" in line and "sends wire version 1" in line, line
+    assert "speaks version 2" in line and f"{PEER[0]}:{PEER[1]}" in line
 
 
 def test_safety_supervisor_holds_the_attitude_and_rests_the_arm():
