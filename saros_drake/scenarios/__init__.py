@@ -12,12 +12,12 @@ from pathlib import Path
 
 import numpy as np
 from pydrake.geometry import Meshcat
-from pydrake.systems.analysis import ApplySimulatorConfig, Simulator, SimulatorConfig
+from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.primitives import LogVectorOutput, Multiplexer, VectorLogSink
 
 from saros_drake.config import ConfigError, SarosConfig, load_config, validate_config
-from saros_drake.diagram import OUTPUT_NAMES, Saros, add_saros
+from saros_drake.diagram import OUTPUT_NAMES, Saros, add_saros, simulator_config
 from saros_drake.kinematics import (
     ArmGeometry,
     closest_reachable_point,
@@ -314,19 +314,6 @@ def shortened(config: SarosConfig, duration: float) -> SarosConfig:
         if c.start <= duration and (c.end is None or c.end <= duration)
     ]
     return config
-
-
-def simulator_config(config: SarosConfig, realtime_rate: float = 0.0) -> SimulatorConfig:
-    """The Simulator settings a SAROS run uses (``config.plant``): apply them
-    with ``ApplySimulatorConfig`` to a Simulator of your own diagram."""
-    plant = config.plant
-    return SimulatorConfig(
-        integration_scheme=plant.integration_scheme,
-        max_step_size=plant.max_step_size,
-        accuracy=plant.accuracy,
-        use_error_control=True,
-        target_realtime_rate=realtime_rate,
-    )
 
 
 def execute_scenario(
