@@ -130,7 +130,9 @@ sent to the emulator), ``rejected_foreign`` (any datagram from another
 address once the peer is known; checked first), and with ``--key-file``
 ``rejected_signature`` (a tag that does not match) and ``rejected_replayed``
 (a signing timestamp not newer than the newest accepted one, or, for the
-first, more than a minute from the wall clock). Chaser stream (accepted
+first, more than a minute from the wall clock). The first datagram of
+another wire version is also said at once on stderr, in one line (unless
+``--quiet``). Chaser stream (accepted
 datagrams, window of 4096 sequence numbers): ``sequence_gaps`` (forward jumps
 by more than 1), ``sequence_skipped`` (numbers jumped over),
 ``sequence_lost`` (skipped and never received later), ``duplicates``,

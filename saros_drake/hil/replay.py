@@ -143,6 +143,9 @@ class ReplayResult:
     chaser_states_differing: int
     first_difference: str = ""
     notes: list[str] = field(default_factory=list)
+    #: Why the original's real-time drive ended it ("" when it did not):
+    #: the replay must end the same way (an abort, an open loop).
+    expected_error: str = ""
 
     @property
     def max_difference(self) -> float:
@@ -156,8 +159,17 @@ class ReplayResult:
             and self.verdicts_differing == 0
             and self.round_trips_differing == 0
             and self.chaser_states_differing == 0
-            and not self.result.error
+            and self.ended_alike
         )
+
+    @property
+    def ended_alike(self) -> bool:
+        """Whether the replay ended as the run did (aborted with the same
+        reason, or not at all); a replay that left the record ends in an
+        error of its own."""
+        if self.expected_error:
+            return self.result.error.endswith(self.expected_error)
+        return not self.result.error
 
     def lines(self) -> list[str]:
         worst = max(
@@ -305,7 +317,11 @@ def run_replay(prepared: PreparedReplay) -> ReplayResult:
     result, _ = execute_scenario(
         config, drive=drive, add=functools.partial(add_hil_saros, link=link)
     )
-    return _compare(result, run_dir, record, socket, sender)
+    replay = _compare(result, run_dir, record, socket, sender)
+    replay.expected_error = str(record.meta("drive_error"))
+    if not replay.ended_alike:
+        replay.first_difference = replay.first_difference or result.error
+    return replay
 
 
 def _compare(result, run_dir: Path, record, socket: ReplaySocket, sender: ReplaySender):

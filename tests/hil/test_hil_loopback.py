@@ -657,3 +657,21 @@ def test_the_predictor_takes_the_loop_delay_out_of_the_arms_target():
     assert with_.target_rms * 3 <= without.target_rms  # measured 20-120x
     assert with_.arm_loop_rms * 3 <= without.arm_loop_rms  # measured 30x
     assert with_.arm_rms < without.arm_rms
+
+
+def test_an_aborted_run_is_replayed_to_the_same_abort(epos_mock, tmp_path):
+    mock = epos_mock()
+    config = _reach_config(3.0)
+    config.hil.miss_policy, config.hil.abort_after_misses = "abort", 10
+    hil = run_hil(config, epos=mock.epos, stall=lambda c: time.sleep(0.2) if c == 200 else None)
+    mock.stop()
+    assert hil.timing.aborted and hil.result.sim_time < 1.5
+    run = tmp_path / "run"
+    run.mkdir()
+    write_log(hil.result.log, run)
+    write_link_record(hil, run / RECORD_FILE)
+    replay = replay_run(run)
+    assert replay.reproduced, replay.lines()
+    assert replay.result.stopped == hil.result.stopped and replay.result.error == hil.result.error
+    assert replay.result.sim_time == hil.result.sim_time
+    assert replay.chaser_states == hil.sent.sent  # the last one flagged ABORTING too
