@@ -82,23 +82,29 @@ def test_a_far_ahead_frame_costs_o1_and_never_moves_the_window():
     # 2^31 - 1) ahead, never two consecutive numbers, interleaved with the
     # facility's own stream, which goes on being accepted.
     rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-    slowest = 0.0
+    took = []
     counts = {"accepted": 0, "sequence_jump": 0}
     for i in range(10_000):
         ahead = 10**9 + 2 * i if i % 2 else 2**31 - 1 - 2 * i
         far = _frame((state.newest + ahead) % 2**32, send_time=state.send_time + 1e-4)
         start = time.perf_counter()
         kind = judge(state, rules, far, PEER, 0.0, WALL)
-        slowest = max(slowest, time.perf_counter() - start)
+        took.append(time.perf_counter() - start)
         counts[kind or "accepted"] += 1
         assert state.seen.bit_length() <= REPLAY_WINDOW
         if i % 10 == 9:  # the facility's next state
             assert judge(state, rules, _frame(state.newest + 1), PEER, 0.0, WALL) is None
     grown = (resource.getrusage(resource.RUSAGE_SELF).ru_maxrss - rss) / 1024
-    print(f"\nfar-ahead frames: slowest judged in {slowest * 1e6:.0f} µs, max RSS +{grown:.1f} MB")
+    p99, slowest = np.percentile(took, 99), max(took)
+    print(
+        f"\nfar-ahead frames judged in p99 {p99 * 1e6:.0f} µs, slowest {slowest * 1e6:.0f} µs, "
+        f"max RSS +{grown:.1f} MB"
+    )
     assert counts == {"accepted": 0, "sequence_jump": 10_000}
     assert state.newest == 99 + 1000 and state.lost == 0 and state.resynchronized == 0
-    assert slowest < 5e-3 and grown < 20
+    # O(1): each frame as cheap as any other (the bug cost 173 ms and 267 MB
+    # for one); the slowest of 10,000 may be a preemption of a busy machine.
+    assert p99 < 5e-4 and slowest < 0.05 and grown < 20
 
 
 def test_a_restarted_facility_is_followed_after_three_consecutive_frames():
