@@ -316,7 +316,8 @@ _LINK_OPTIONS = {
 }
 
 
-def _hil(args) -> int:
+@_stopped_by_signals
+def _hil(args, interruption: Interruption) -> int:
     from saros_drake.config import ConfigError
     from saros_drake.hil.diagram import HilLink
     from saros_drake.hil.record import RECORD_FILE
@@ -354,11 +355,12 @@ def _hil(args) -> int:
         if out_dir is None:
             return EXIT_BAD_INPUT
         try:
-            hil = run_hil(config, link=link)
+            # A signal ends the run at the next cycle (the facility told by
+            # an ABORTING datagram); its files are still written.
+            hil = run_hil(config, link=link, stop=interruption.reason)
         except KeyboardInterrupt:
-            # run_hil polls no stop yet: Ctrl-C ends it at once, with
-            # nothing to write, and leaves no empty folder.
-            out_dir.rmdir()
+            with contextlib.suppress(OSError):
+                out_dir.rmdir()  # a second signal before any file: no empty folder
             raise
     finally:
         link.close()
@@ -383,7 +385,7 @@ def _hil(args) -> int:
         f"{_verdict(result)}: outputs in {out_dir}/ "
         f"(protocol {files['protocol'].name}, {files['timing'].name})"
     )
-    return _exit_code(result)
+    return _exit_code(result, interruption)
 
 
 def _replay(args) -> int:
@@ -595,8 +597,9 @@ def build_parser() -> argparse.ArgumentParser:
         ),
         epilog="Exit codes: 0 all criteria passed; 1 a criterion failed or no target state "
         "from the facility was ever accepted (open loop); 2 bad input (checked before anything "
-        "is sent); 3 the run aborted on deadline misses (hil.miss_policy); 130 Ctrl-C (the run "
-        "ends at once, nothing written).",
+        "is sent); 3 the run aborted on deadline misses (hil.miss_policy); 130 SIGINT, 143 "
+        "SIGTERM (the run stops at the next cycle, telling the facility, and its files are "
+        "written, the protocol marked INTERRUPTED; a second signal stops at once).",
     )
     hil.add_argument(
         "scenario",

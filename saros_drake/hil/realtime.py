@@ -192,8 +192,11 @@ def run_paced(
     clock=time.monotonic,
     sleep=time.sleep,
     stall: Callable[[int], None] | None = None,
+    stop: Callable[[], str] | None = None,
 ) -> TimingSummary:
-    """Runs cycles k = 0, 1, ... until t_k = k·period passes ``duration``.
+    """Runs cycles k = 0, 1, ... until t_k = k·period passes ``duration``,
+    or until ``stop()`` returns a reason (a signal's name): the facility is
+    then told as for an abort (a last datagram flagged ABORTING).
 
     Args:
         advance: advances the simulation to a time (``simulator.AdvanceTo``).
@@ -204,6 +207,7 @@ def run_paced(
         link_flags: a LinkFlags whose DEADLINE_MISSED bit is set in the
             datagram that follows a miss.
         stall: called at every cycle before waiting (tests inject stalls).
+        stop: polled after every send; "" to go on.
         clock, sleep: the monotonic clock and the sleep (tests inject fakes).
     """
     # The cyclic garbage collector pauses for milliseconds at unpredictable
@@ -216,7 +220,7 @@ def run_paced(
     gc.disable()
     try:
         return _run_cycles(
-            advance, publish, duration, monitor, sent_at, link_flags, clock, sleep, stall
+            advance, publish, duration, monitor, sent_at, link_flags, clock, sleep, stall, stop
         )
     finally:
         if was_enabled:
@@ -230,7 +234,9 @@ BURST_LIMIT = 6
 BURST_WINDOW = 0.020
 
 
-def _run_cycles(advance, publish, duration, monitor, sent_at, link_flags, clock, sleep, stall):
+def _run_cycles(
+    advance, publish, duration, monitor, sent_at, link_flags, clock, sleep, stall, stop
+):
     period = monitor.period
     recent = collections.deque(maxlen=BURST_LIMIT)  # the last sends' times
     last_cycle = math.floor(duration / period + 1e-9)
@@ -277,7 +283,7 @@ def _run_cycles(advance, publish, duration, monitor, sent_at, link_flags, clock,
         lead = min(_MAX_LEAD, max(0.0, (1 - _LEAD_SMOOTHING) * lead + _LEAD_SMOOTHING * took))
         monitor.observe(cycle, sim_time, deadline - start, sent - start, missed)
         missed = 0
-        if monitor.should_abort:
+        if monitor.should_abort or (stop is not None and stop()):
             # Tell the facility before going quiet: one last datagram, flagged.
             if link_flags is not None:
                 link_flags.flags |= Status.ABORTING

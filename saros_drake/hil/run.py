@@ -131,6 +131,7 @@ def run_hil(
     link: HilLink | None = None,
     stall: Callable[[int], None] | None = None,
     meshcat=None,
+    stop: Callable[[], str] | None = None,
 ) -> HilResult:
     """Runs ``scenario`` at real-time rate 1.0 with the EPOS link.
 
@@ -146,6 +147,8 @@ def run_hil(
             opened from the config and closed at the end otherwise.
         stall: called every cycle (tests inject stalls of the loop).
         meshcat: draw the run live in this Meshcat (and record it there).
+        stop: polled every cycle; a reason (a signal's name) ends the run
+            there, INTERRUPTED, its files still written.
 
     Raises:
         ConfigError: for bad input, before anything is sent.
@@ -174,6 +177,7 @@ def run_hil(
             sent_at=lambda: link.sender.last_sent_at,
             link_flags=link.flags,
             stall=stall,
+            stop=stop,
         )
         receiver = hil_saros.receiver.receiver_state(hil_saros.receiver.GetMyContextFromRoot(root))
         link.alerts.report(receiver.alerts)  # those of the last alert period
@@ -195,7 +199,11 @@ def run_hil(
 
     try:
         result, _ = execute_scenario(
-            config, drive=drive, add=functools.partial(add_hil_saros, link=link), meshcat=meshcat
+            config,
+            drive=drive,
+            add=functools.partial(add_hil_saros, link=link),
+            meshcat=meshcat,
+            stop=stop,
         )
     finally:
         if own_link:

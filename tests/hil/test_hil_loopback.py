@@ -5,7 +5,9 @@ bounded in count and time."""
 import csv
 import io
 import math
+import re
 import shlex
+import signal
 import socket
 import subprocess
 import sys
@@ -146,6 +148,38 @@ def test_the_readme_commands_reach_the_target(tmp_path, saros):
     assert "pass target reached" in hil.stdout and "PASS: outputs in" in hil.stdout
     assert "OPEN LOOP" not in hil.stderr
     assert (tmp_path / "epos_mock_log.csv").stat().st_size > 0
+
+
+def test_sigint_stops_a_hil_run_at_the_next_cycle_with_its_files(tmp_path, saros, epos_mock):
+    """Ctrl-C during ``saros hil``: the facility gets its ABORTING datagram,
+    the run's files are written (the protocol INTERRUPTED where it stopped)
+    and the exit code is 130."""
+    mock = epos_mock()
+    out = tmp_path / "run"
+    hil = subprocess.Popen(
+        [*saros, "hil", "test6", "--epos", mock.epos, "--out", str(out), "--no-replay"],
+        cwd=tmp_path,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        time.sleep(4.0)  # well into the run (building and opening take ~1 s)
+        hil.send_signal(signal.SIGINT)
+        stdout, stderr = hil.communicate(timeout=60)
+    finally:
+        if hil.poll() is None:
+            hil.kill()
+            hil.communicate()
+    assert hil.returncode == 130, stdout + stderr
+    assert "Traceback" not in stderr
+    protocol = (out / "protocol.md").read_text()
+    reached = float(re.search(r"\*\*Run:\*\* INTERRUPTED at t = ([0-9.]+) s of 90 s", protocol)[1])
+    assert 0.5 < reached < 20.0
+    assert np.load(out / "log.npz")["time"][-1] == pytest.approx(reached, abs=0.2)
+    for name in ("timing.csv", RECORD_FILE, "log.csv"):
+        assert (out / name).stat().st_size > 0, name
+    assert "| not evaluated |" in protocol
 
 
 @pytest.mark.parametrize(
