@@ -404,7 +404,7 @@ class JointTrajectoryGenerator(LeafSystem):
 
     def _update(self, context, discrete_state):
         # Drake hands the handler a copy of the current discrete state, so
-        # only the groups that change are written.
+        # only the groups the plan names are written.
         for index, value in self._plan.Eval(context).groups.items():
             discrete_state.get_mutable_vector(index).SetFromVector(value)
 
@@ -486,7 +486,7 @@ class JointTrajectoryGenerator(LeafSystem):
         # < 0.01 N·m, which the servo's integral takes.
         w_WS_S = _optional(self._rate_port, context)
         feedback_W = _optional(self._torque_port, context)
-        moving = self._dynamics is not None and (
+        modelled = self._dynamics is not None and (
             start[1].any()
             or start[2].any()
             or end[1].any()
@@ -494,7 +494,7 @@ class JointTrajectoryGenerator(LeafSystem):
             or max(map(abs, w_WS_S)) > _HOLD_RATE
             or max(map(abs, feedback_W)) > _HOLD_TORQUE
         )
-        if moving:
+        if modelled:
             theta = self._mid_position @ position
             theta_dot = self._mid_velocity @ position[1:]
             maps = self._dynamics.load_maps(X_WS, R_WS @ w_WS_S, theta, theta_dot)
