@@ -202,7 +202,10 @@ def _figure_dpi(text: str) -> float:
 
 
 def _print_judgement(result) -> None:
-    """A FATAL line if the run stopped early, then every criterion."""
+    """A FATAL line if the run stopped early, then every criterion, with its
+    units as the protocol states them."""
+    from saros_drake.outputs.protocol import measured_text, quantity
+
     if result.error:
         print(f"FATAL: {result.error}")
     for criterion in result.criteria:
@@ -211,8 +214,8 @@ def _print_judgement(result) -> None:
             continue
         status = "pass" if criterion.passed else "FAIL"
         print(
-            f"  {status:4} {criterion.name}: {criterion.measured:.6g} "
-            f"{criterion.comparison} {criterion.threshold:.6g}"
+            f"  {status:4} {criterion.name}: {measured_text(criterion)} "
+            f"{criterion.comparison} {quantity(criterion.threshold, criterion)}"
         )
 
 
