@@ -301,3 +301,22 @@ def test_logged_monitor_signals_equal_its_ports_sampled_online():
         np.testing.assert_allclose(
             logged, online.data().T, rtol=0, atol=1e-13 * scale, err_msg=name
         )
+
+
+@pytest.mark.parametrize(
+    ("signal", "reference", "components", "named"),
+    [
+        ("attitude_angles", "", [7], r"components\[0\] = 7 is not a component of signal"),
+        ("distance_error", "", [0, 1], r"components\[1\] = 1 is not a component of signal"),
+        ("attitude_angles", "distance_error", [2], r"of reference 'distance_error'"),
+    ],
+)
+def test_a_criterion_component_that_does_not_exist_is_refused_before_the_run(
+    signal, reference, components, named
+):
+    config = resolve_scenario("test1")
+    config.scenario.criteria[0].signal = signal
+    config.scenario.criteria[0].reference = reference
+    config.scenario.criteria[0].components = components
+    with pytest.raises(ConfigError, match=named):
+        run_scenario(config)

@@ -87,6 +87,12 @@ LOG_SIGNALS = ("time", *LOGGED_OUTPUTS, *SEQUENCER_OUTPUTS, *DERIVED_SIGNALS)
 
 
 def check_criteria_signals(config: SarosConfig) -> None:
+    """Every criterion's signal and reference are logged signals and its
+    components exist in them, before the run (not after it)."""
+    # The log's documented columns give each signal's width (until one
+    # signal registry holds both).
+    from saros_drake.outputs.log_files import LOG_COLUMNS
+
     for index, criterion in enumerate(config.scenario.criteria):
         for field_name in ("signal", "reference"):
             name = getattr(criterion, field_name)
@@ -96,6 +102,16 @@ def check_criteria_signals(config: SarosConfig) -> None:
                     f"{field_name} = {name!r} is not a logged signal (one of "
                     f"{', '.join(LOG_SIGNALS)})"
                 )
+            if not name:
+                continue
+            width = len(LOG_COLUMNS[name])
+            for position, component in enumerate(criterion.components):
+                if not 0 <= component < width:
+                    raise ConfigError(
+                        f"scenario {config.scenario.name!r}: scenario.criteria[{index}]."
+                        f"components[{position}] = {component!r} is not a component of "
+                        f"{field_name} {name!r} (it has {width}: 0..{width - 1})"
+                    )
 
 
 def check_compare_with(config: SarosConfig) -> None:
