@@ -717,7 +717,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     bench.add_argument(
         "--duration",
-        type=float,
+        type=_duration,
         default=60.0,
         metavar="S",
         help="length of each 'bench hil' run (default 60 s)",

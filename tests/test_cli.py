@@ -128,6 +128,8 @@ def test_failing_criterion_exits_1_and_the_protocol_says_so(tmp_path):
         (["run", "--bogus"], "unrecognized arguments: --bogus"),
         (["frobnicate"], "frobnicate"),
         (["bench", "test1", "--repeats", "0"], "repeats must be a whole number >= 1, got 0"),
+        (["bench", "hil", "--duration", "-1"], "--duration: must be a finite number > 0 s"),
+        (["bench", "hil", "--duration", "nan"], "--duration: must be a finite number > 0 s"),
     ],
 )
 def test_bad_input_exits_2_with_one_line(argv, fragment, capsys):
