@@ -126,6 +126,8 @@ class _Limits:
     def scaled(self, factor: float) -> _Limits:
         # Time scaling by 1/factor: velocity ∝ factor, acceleration ∝
         # factor², jerk ∝ factor³; the loads of the motion ∝ factor².
+        if factor == 1.0:
+            return self  # the usual case, every sample: no new arrays
         return _Limits(self.velocity * factor, self.acceleration * factor**2, self.jerk * factor**3)
 
 

@@ -76,6 +76,18 @@ def _run(config, link, **kwargs):
         link.close()
 
 
+def _go_at(process: subprocess.Popen, at_cycle: int):
+    """A stall hook for run_hil that tells ``process`` (an attacker script
+    waiting on its stdin) to start at cycle ``at_cycle`` of the loop."""
+
+    def go(cycle):
+        if cycle == at_cycle:
+            process.stdin.write("go\n")
+            process.stdin.flush()
+
+    return go
+
+
 def _readme_commands() -> list[str]:
     """The commands of the README's "Hardware in the loop" block, without
     their comments and the shell's trailing '&'."""
@@ -381,10 +393,7 @@ def test_a_foreign_sender_cannot_steer_the_arm(epos_mock, tmp_path):
     try:
         foreign_port = int(steerer.stdout.readline())
 
-        def start_steering(cycle):
-            if cycle == 100:
-                steerer.stdin.write("go\n")
-                steerer.stdin.flush()
+        start_steering = _go_at(steerer, 100)
 
         hil = _run(config, link, stall=start_steering)
         steerer.wait(timeout=20)
@@ -492,10 +501,7 @@ def test_fuzzed_foreign_and_forged_datagrams_are_all_rejected_and_counted(tmp_pa
         text=True,
     )
 
-    def go(cycle):
-        if cycle == 0:
-            fuzzer.stdin.write("go\n")
-            fuzzer.stdin.flush()
+    go = _go_at(fuzzer, 0)
 
     try:
         hil = _run(config, link, stall=go)
@@ -568,10 +574,7 @@ def test_with_a_key_the_loop_closes_and_forgeries_are_counted(epos_mock, tmp_pat
         text=True,
     )
 
-    def go(cycle):
-        if cycle == 50:
-            forger.stdin.write("go\n")
-            forger.stdin.flush()
+    go = _go_at(forger, 50)
 
     try:
         hil = _run(config, link, stall=go)
