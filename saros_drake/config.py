@@ -430,6 +430,13 @@ def load_config(path: str | Path) -> SarosConfig:
     return _config_from_data(raw, source)
 
 
+def load_yaml_data(path: Path, source: str):
+    """The YAML data of a file read as a scenario file is (UTF-8, size,
+    nesting and alias caps, no duplicate keys, YAML 1.2 numbers), for other
+    files of ours (a study's) that follow the same rules."""
+    return _parse_yaml(_read_scenario_text(Path(path), source), source)
+
+
 def _config_from_data(raw, source: str) -> SarosConfig:
     """The validated SarosConfig of a scenario's YAML data (a file's or one
     with overrides), its types checked field by field first."""

@@ -64,6 +64,7 @@ from pydrake.geometry import Meshcat, MeshcatVisualizer, MeshcatVisualizerParams
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.math import SpatialVelocity
 from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, MultibodyPlant
+from pydrake.multibody.tree import SpatialInertia
 from pydrake.systems.analysis import ApplySimulatorConfig, Simulator, SimulatorConfig
 from pydrake.systems.controllers import PidController
 from pydrake.systems.framework import (
@@ -147,6 +148,30 @@ class Saros:
             self.chaser,
             self.config.initial_state,
             self.plant.GetMyMutableContextFromRoot(root_context),
+        )
+
+    def mass_properties(self, root_context: Context) -> list[SpatialInertia]:
+        """The chaser's bodies' spatial inertias M_BBo_B (satellite, link0,
+        link1, link2) that the plant's part of ``root_context`` holds."""
+        plant_context = self.plant.GetMyContextFromRoot(root_context)
+        return [body.CalcSpatialInertiaInBodyFrame(plant_context) for body in self.chaser.bodies]
+
+    def set_mass_properties(self, root_context: Context, M_BBo_B: list[SpatialInertia]) -> None:
+        """Gives the chaser's bodies (satellite, link0, link1, link2) the
+        spatial inertias ``M_BBo_B`` (each about its origin, in its frame) in
+        ``root_context``: the plant's parameters and the monitor's copy of
+        them. The controllers' models keep the nominal values (what a real
+        controller knows), so this is a plant that differs from its model."""
+        if len(M_BBo_B) != len(self.chaser.bodies):
+            raise ValueError(
+                f"M_BBo_B: {len(M_BBo_B)} spatial inertias given, the chaser has "
+                f"{len(self.chaser.bodies)} bodies (satellite, link0, link1, link2)"
+            )
+        plant_context = self.plant.GetMyMutableContextFromRoot(root_context)
+        for body, M in zip(self.chaser.bodies, M_BBo_B, strict=True):
+            body.SetSpatialInertiaInBodyFrame(plant_context, M)
+        self.monitor.set_mass_properties(
+            self.monitor.GetMyMutableContextFromRoot(root_context), M_BBo_B
         )
 
 

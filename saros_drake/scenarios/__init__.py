@@ -226,6 +226,11 @@ class ScenarioResult:
     sim_time: float
     stopped: str = ""
     error: str = ""
+    #: The attitude torque as applied (τ_act,W, N·m), every sample in time
+    #: order: (times (M,), torques (M, 3)), each row held from the time
+    #: before it (see :func:`held_torque_integral`); the log's own samples
+    #: of it miss the controller ticks between them.
+    applied_torque_W: tuple[np.ndarray, np.ndarray] | None = None
 
     @property
     def realtime_factor(self) -> float:
@@ -341,9 +346,32 @@ def execute_scenario(
     meshcat: Meshcat | None = None,
     stop: Callable[[], str] | None = None,
 ) -> tuple[ScenarioResult, ScenarioDiagram]:
-    """Builds the scenario's diagram, lets ``drive(simulator, scenario,
-    duration)`` advance it, and judges the log. ``config`` must be resolved
-    and valid.
+    """Builds the scenario's diagram and runs it once (see :func:`simulate`).
+    ``config`` must be resolved and valid."""
+    scenario = build_scenario_diagram(config, meshcat, add=add)
+    return simulate(
+        scenario, drive=drive, realtime_rate=realtime_rate, meshcat=meshcat, stop=stop
+    ), scenario
+
+
+def simulate(
+    scenario: ScenarioDiagram,
+    *,
+    drive,
+    prepare: Callable[[object], None] | None = None,
+    realtime_rate: float = 0.0,
+    meshcat: Meshcat | None = None,
+    stop: Callable[[], str] | None = None,
+) -> ScenarioResult:
+    """Runs a built scenario once, from a new context, lets ``drive(simulator,
+    scenario, duration)`` advance it, and judges the log. A diagram can run
+    any number of times so; every run starts from the same defaults and is
+    the same, bit for bit, as a run of a newly built diagram.
+
+    ``prepare(root_context)``, when given, may change the new context after
+    the configured initial state is written into it and before the run
+    initializes: a study's dispersions of the plant's parameters and
+    initial state (``Saros.set_mass_properties``).
 
     A drive may end the run before the scenario's end; the result then holds
     what was simulated, says why in ``stopped`` and ``error``, and leaves
@@ -353,13 +381,16 @@ def execute_scenario(
     RuntimeError, ValueError or SystemExit (Drake reports some failures so);
     ABORTED otherwise, with the reason the drive returns (a str).
     """
-    scenario = build_scenario_diagram(config, meshcat, add=add)
     saros = scenario.saros
     config = saros.config
+    # A new Simulator (and its context and integrator) per run: nothing of
+    # an earlier run (a step size, a log) carries over.
     simulator = Simulator(scenario.diagram)
     ApplySimulatorConfig(simulator_config(config, realtime_rate), simulator)
     context = simulator.get_mutable_context()
     saros.set_initial_state(context)
+    if prepare is not None:
+        prepare(context)
     duration = config.scenario.duration
     started_at = datetime.datetime.now().astimezone()
     start = time.perf_counter()
@@ -387,9 +418,8 @@ def execute_scenario(
     log = _collect_log(scenario, context)
     _add_joint_signals(log, config)
     _add_reach(log)
-    log.update(
-        physics_checks(log, *_applied_torque_record(log, scenario.torque_logger.FindLog(context)))
-    )
+    applied_torque_W = _applied_torque_record(log, scenario.torque_logger.FindLog(context))
+    log.update(physics_checks(log, *applied_torque_W, M_BBo_B=saros.mass_properties(context)))
     wall_time = time.perf_counter() - start
     finished_at = datetime.datetime.now().astimezone()
 
@@ -397,7 +427,7 @@ def execute_scenario(
         evaluate_criterion(criterion, log, duration, sim_time=sim_time)
         for criterion in config.scenario.criteria
     ]
-    result = ScenarioResult(
+    return ScenarioResult(
         config=config,
         log=log,
         criteria=criteria,
@@ -409,8 +439,8 @@ def execute_scenario(
         sim_time=sim_time,
         stopped=stopped,
         error=error,
+        applied_torque_W=applied_torque_W,
     )
-    return result, scenario
 
 
 def run_scenario(
@@ -461,7 +491,11 @@ def _collect_log(scenario: ScenarioDiagram, root_context) -> dict[str, np.ndarra
     for name, rows in scenario.columns.items():
         if name != MONITOR_RECORD:
             log[name] = samples[:, rows].copy()
-    derived = scenario.saros.monitor.derived_signals(samples[:, scenario.columns[MONITOR_RECORD]])
+    monitor = scenario.saros.monitor
+    derived = monitor.derived_signals(
+        samples[:, scenario.columns[MONITOR_RECORD]],
+        monitor.mass_properties(monitor.GetMyContextFromRoot(root_context)),
+    )
     start = 0
     for name, width in MONITOR_DERIVED_SIGNALS.items():
         log[name] = derived[:, start : start + width]
@@ -550,7 +584,11 @@ def _applied_torque_record(log: dict[str, np.ndarray], ticks) -> tuple[np.ndarra
 
 
 def physics_checks(
-    log: dict[str, np.ndarray], torque_times: np.ndarray, torque_W: np.ndarray
+    log: dict[str, np.ndarray],
+    torque_times: np.ndarray,
+    torque_W: np.ndarray,
+    *,
+    M_BBo_B: list | None = None,
 ) -> dict[str, np.ndarray]:
     """What a run's log says of its own physics, recomputed with an
     independent plant of the chaser from the logged ``plant_state``.
@@ -562,6 +600,9 @@ def physics_checks(
         torque_times, torque_W: the attitude torque as applied, in W, held
             between samples as :func:`held_torque_integral` takes it; its
             times must include every log time and every controller tick.
+        M_BBo_B: the spatial inertias of the run's bodies (satellite, link0,
+            link1, link2; ``Saros.mass_properties``), when they are not the
+            model's defaults (a study's dispersions).
 
     Returns:
         ``angular_momentum_W``: h, the chaser's angular momentum about W's
@@ -581,6 +622,9 @@ def physics_checks(
     plant, chaser = _chaser_plant()
     satellite = chaser.satellite
     context = plant.CreateDefaultContext()
+    if M_BBo_B is not None:
+        for body, M in zip(chaser.bodies, M_BBo_B, strict=True):
+            body.SetSpatialInertiaInBodyFrame(context, M)
     states = log["plant_state"]
     count = len(states)
     h_W, R_WS = np.empty((count, 3)), np.empty((count, 3, 3))
@@ -591,7 +635,7 @@ def physics_checks(
         ).rotational()
         R_WS[k] = plant.EvalBodyPoseInWorld(context, satellite).rotation().matrix()
 
-    M_SSo_S = satellite.default_spatial_inertia()
+    M_SSo_S = satellite.CalcSpatialInertiaInBodyFrame(context)
     p_SoScm_S = M_SSo_S.get_com()
     I_SScm_S = M_SSo_S.Shift(p_SoScm_S).CalcRotationalInertia().CopyToFullMatrix3()
     q_start = satellite.floating_positions_start() + 4  # after [qw qx qy qz]

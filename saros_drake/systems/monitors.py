@@ -4,7 +4,13 @@ import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.math import RigidTransform
 from pydrake.multibody.plant import MultibodyPlant
-from pydrake.systems.framework import LeafSystem, ValueProducer
+from pydrake.multibody.tree import SpatialInertia
+from pydrake.systems.framework import (
+    BasicVector,
+    LeafSystem,
+    NumericParameterIndex,
+    ValueProducer,
+)
 
 from saros_drake.kinematics import attitude_angles_unchecked
 from saros_drake.model import ChaserHandles
@@ -68,23 +74,16 @@ class ChaserMonitor(LeafSystem):
 
     def __init__(self, plant: MultibodyPlant, chaser: ChaserHandles):
         super().__init__()
-        # Mass properties of the finalized plant's bodies, copied once.
+        # The bodies' mass properties are a numeric parameter (the plant's
+        # defaults unless set_mass_properties says otherwise), so that a study
+        # disperses them in the Context of one built diagram, the plant's and
+        # this system's alike.
         self._bodies = [int(body.index()) for body in chaser.bodies]
         self._satellite = int(chaser.satellite.index())
-        inertias = [body.default_spatial_inertia() for body in chaser.bodies]
-        self._masses = np.array([M.get_mass() for M in inertias])
-        self._mass_fractions = self._masses / self._masses.sum()
-        # Body CoMs in homogeneous form [p_BBcm; 1], for X_WB (3×4) @ it.
-        self._p_BBcm_h = np.array([[*M.get_com(), 1.0] for M in inertias])[:, :, None]
-        # Each body's inertia about its CoM as V_b diag(λ_b) V_bᵀ (principal
-        # axes), so that the rotated inertias of all bodies add up in one
-        # matrix product: Σ_b (R V_b) λ_b (R V_b)ᵀ.
-        principal = [
-            np.linalg.eigh(M.Shift(M.get_com()).CalcRotationalInertia().CopyToFullMatrix3())
-            for M in inertias
-        ]
-        self._principal_moments = np.array([moments for moments, _ in principal]).reshape(-1)
-        self._principal_axes_B = np.array([axes for _, axes in principal])
+        default = mass_properties_vector([body.default_spatial_inertia() for body in chaser.bodies])
+        self._mass_parameter = self.DeclareNumericParameter(BasicVector(default))
+        self._default_mass_properties = default
+        self._default_mass_model = _MassModel(default)
         joint1 = chaser.joints[0]
         self._joint1 = int(joint1.index())
         X_L0Jc = joint1.frame_on_child().GetFixedPoseInBodyFrame()
@@ -144,10 +143,15 @@ class ChaserMonitor(LeafSystem):
                     np.zeros(sum(MONITOR_DERIVED_SIGNALS.values()))
                 ),
                 calc=lambda context, value: value.set_value(
-                    self.derived_signals(self._record.Eval(context)[None, :])[0]
+                    self.derived_signals(
+                        self._record.Eval(context)[None, :], self.mass_properties(context)
+                    )[0]
                 ),
             ),
-            prerequisites_of_calc={self._record.ticket()},
+            prerequisites_of_calc={
+                self._record.ticket(),
+                self.numeric_parameter_ticket(NumericParameterIndex(self._mass_parameter)),
+            },
         )
         self.DeclareAbstractOutputPort(
             "chaser_pose",
@@ -203,11 +207,35 @@ class ChaserMonitor(LeafSystem):
             )
         )
 
-    def derived_signals(self, records: np.ndarray) -> np.ndarray:
+    def mass_properties(self, context) -> np.ndarray:
+        """The bodies' mass properties this system's ``context`` holds (see
+        :func:`mass_properties_vector`)."""
+        return context.get_numeric_parameter(self._mass_parameter).value()
+
+    def set_mass_properties(self, context, M_BBo_B: list[SpatialInertia]) -> None:
+        """Sets the mass properties of the chaser's bodies (satellite, link0,
+        link1, link2; each about its body origin, in its body frame) in this
+        system's ``context``: the plant's context must be given the same
+        (``Saros.set_mass_properties`` does both)."""
+        context.get_mutable_numeric_parameter(self._mass_parameter).SetFromVector(
+            mass_properties_vector(M_BBo_B)
+        )
+
+    def derived_signals(
+        self, records: np.ndarray, mass_properties: np.ndarray | None = None
+    ) -> np.ndarray:
         """The signals after the first two, one row per row of ``records``
         (N × record_size, rows of ``inputs_record``): N × 22 columns in the
         order of :data:`MONITOR_DERIVED_SIGNALS`. Vectorised over the rows: the ports
-        call it with one row, a log's post-processing with all of them."""
+        call it with one row, a log's post-processing with all of them.
+        ``mass_properties``: the bodies' (:meth:`mass_properties` of the
+        run's context); by default the plant's defaults."""
+        if mass_properties is None or np.array_equal(
+            mass_properties, self._default_mass_properties
+        ):
+            model = self._default_mass_model
+        else:
+            model = _MassModel(mass_properties)
         count = len(records)
         X_WB = records[:, : self._poses_size].reshape(count, -1, 3, 4)
         tau_Jc, f_Jc = records[:, self._poses_size : -6], records[:, -6:-3]
@@ -230,14 +258,14 @@ class ChaserMonitor(LeafSystem):
         # Ensemble CoM in W and inertia about it in S (Eq. 2.15 per body):
         # I_C = Σ_b R_SB I_b R_SBᵀ + Σ_b m_b (|d_b|² E - d_b d_bᵀ), d_b the
         # body CoM from the ensemble CoM, in S.
-        p_WBcm = (X_WB @ self._p_BBcm_h)[:, :, :, 0]
-        p_WCcm = self._mass_fractions @ p_WBcm
+        p_WBcm = (X_WB @ model.p_BBcm_h)[:, :, :, 0]
+        p_WCcm = model.mass_fractions @ p_WBcm
         d_S = (p_WBcm - p_WCcm[:, None, :]) @ R_WS  # rows: R_WSᵀ (p_WBcm - p_WCcm)
         # Principal axes of every body in S, side by side: count × 3 × 3B.
-        axes_S = R_SW[:, None] @ X_WB[:, :, :, :3] @ self._principal_axes_B
+        axes_S = R_SW[:, None] @ X_WB[:, :, :, :3] @ model.principal_axes_B
         axes_S = axes_S.transpose(0, 2, 1, 3).reshape(count, 3, -1)
-        inertia_S = (axes_S * self._principal_moments) @ axes_S.transpose(0, 2, 1)
-        weighted = d_S * self._masses[:, None]
+        inertia_S = (axes_S * model.principal_moments) @ axes_S.transpose(0, 2, 1)
+        weighted = d_S * model.masses[:, None]
         inertia_S -= weighted.transpose(0, 2, 1) @ d_S
         inertia_S += (weighted * d_S).sum(axis=(1, 2))[:, None, None] * np.eye(3)
 
@@ -246,3 +274,42 @@ class ChaserMonitor(LeafSystem):
         return np.concatenate(
             [f_S, tau_S, p_WCcm, inertia_S.reshape(count, 9), p_WE, distance[:, None]], axis=1
         )
+
+
+#: Numbers per body in :func:`mass_properties_vector`.
+MASS_PROPERTIES_PER_BODY = 10
+
+
+def mass_properties_vector(M_BBo_B: list[SpatialInertia]) -> np.ndarray:
+    """Bodies' spatial inertias (each about its origin Bo, in B) as one
+    vector: per body m, p_BoBcm_B (3), and the inertia about Bcm in B as
+    Ixx, Iyy, Izz, Ixy, Ixz, Iyz."""
+    rows = []
+    for M in M_BBo_B:
+        p_BoBcm_B = M.get_com()
+        I = M.Shift(p_BoBcm_B).CalcRotationalInertia()
+        rows.append([M.get_mass(), *p_BoBcm_B, *I.get_moments(), *I.get_products()])
+    return np.array(rows, dtype=float).reshape(-1)
+
+
+class _MassModel:
+    """What :meth:`ChaserMonitor.derived_signals` needs of the bodies' mass
+    properties (a :func:`mass_properties_vector`), computed once."""
+
+    def __init__(self, vector: np.ndarray):
+        rows = np.asarray(vector, dtype=float).reshape(-1, MASS_PROPERTIES_PER_BODY)
+        self.masses = rows[:, 0].copy()
+        self.mass_fractions = self.masses / self.masses.sum()
+        # Body CoMs in homogeneous form [p_BBcm; 1], for X_WB (3×4) @ it.
+        self.p_BBcm_h = np.concatenate([rows[:, 1:4], np.ones((len(rows), 1))], axis=1)[:, :, None]
+        # Each body's inertia about its CoM as V_b diag(λ_b) V_bᵀ (principal
+        # axes), so that the rotated inertias of all bodies add up in one
+        # matrix product: Σ_b (R V_b) λ_b (R V_b)ᵀ.
+        principal = [np.linalg.eigh(_inertia_matrix(row[4:])) for row in rows]
+        self.principal_moments = np.array([moments for moments, _ in principal]).reshape(-1)
+        self.principal_axes_B = np.array([axes for _, axes in principal])
+
+
+def _inertia_matrix(moments_products: np.ndarray) -> np.ndarray:
+    Ixx, Iyy, Izz, Ixy, Ixz, Iyz = moments_products
+    return np.array([[Ixx, Ixy, Ixz], [Ixy, Iyy, Iyz], [Ixz, Iyz, Izz]])
