@@ -287,8 +287,8 @@ def mass_properties_vector(M_BBo_B: list[SpatialInertia]) -> np.ndarray:
     rows = []
     for M in M_BBo_B:
         p_BoBcm_B = M.get_com()
-        I = M.Shift(p_BoBcm_B).CalcRotationalInertia()
-        rows.append([M.get_mass(), *p_BoBcm_B, *I.get_moments(), *I.get_products()])
+        I_BBcm_B = M.Shift(p_BoBcm_B).CalcRotationalInertia()
+        rows.append([M.get_mass(), *p_BoBcm_B, *I_BBcm_B.get_moments(), *I_BBcm_B.get_products()])
     return np.array(rows, dtype=float).reshape(-1)
 
 
