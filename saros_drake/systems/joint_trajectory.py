@@ -99,11 +99,9 @@ _HOLD_TORQUE = 0.1
 _BUDGET_SAMPLES = 33
 # Results of Ruckig.calculate that mean "a trajectory was computed".
 _SUCCESS = (Result.Working, Result.Finished)
-
-
-def _optional(port, context) -> np.ndarray:
-    """A vector input's value, zero when it is not connected."""
-    return port.Eval(context) if port.HasValue(context) else np.zeros(port.size())
+# Zero three-vector (rest, an unconnected input), shared and read-only.
+_ZEROS = np.zeros(NUM_JOINTS)
+_ZEROS.flags.writeable = False
 
 
 def _limit_vector(config: JointTrajectoryConfig, name: str, *, positive: bool) -> np.ndarray:
@@ -134,10 +132,11 @@ class _Limits:
 @dataclass(frozen=True)
 class _Plan:
     """What one sample decides (the generator's plan cache): the discrete
-    state after the sample, group by group (None: unchanged), and the
-    reaction torque the attitude controller is to cancel over the period."""
+    state groups that change at the sample, as (group index, value) pairs
+    (the others keep their values), and the reaction torque the attitude
+    controller is to cancel over the period."""
 
-    groups: dict
+    groups: list
     compensation_S: np.ndarray
 
 
@@ -295,6 +294,7 @@ class JointTrajectoryGenerator(LeafSystem):
             ]
         )
         self._settle_distance = 2.0 * limits.jerk * tau**3
+        self._settle_floats = tuple(self._settle_distance.tolist())
         self._dynamic_correction = bool(config.dynamic_correction)
         self._geometry = geometry
         self._dynamics = dynamics
@@ -346,13 +346,38 @@ class JointTrajectoryGenerator(LeafSystem):
         self._scale_index = self.DeclareDiscreteState([1.0])
         self._duration_index = self.DeclareDiscreteState([0.0])
         self._replans_index = self.DeclareDiscreteState([0.0])
+        # The groups as plain ints, in the order _calc_plan unpacks them
+        # (Drake copies cache values, the plan's group list too, with contexts).
+        self._groups = tuple(
+            int(index)
+            for index in (
+                self._q_index,
+                self._v_index,
+                self._a_index,
+                self._p_AT_index,
+                self._enabled_index,
+                self._reachable_index,
+                self._rejected_index,
+                self._input_index,
+                self._compensation_index,
+                self._scale_index,
+                self._duration_index,
+                self._replans_index,
+            )
+        )
+        # No feed-forward (no model, or an arm at rest on a still satellite),
+        # and the reference's state when its port is not connected.
+        self._zero_torque = np.zeros((joint_reference.TORQUE_DEGREE + 1, NUM_JOINTS))
+        self._zero_torque.flags.writeable = False
+        self._zero_reference_state = np.zeros(self._reference_port.size())
+        self._zero_reference_state.flags.writeable = False
         self.DeclarePeriodicDiscreteUpdateEvent(
             period_sec=period, offset_sec=0.0, update=self._update
         )
         self._plan = self.DeclareCacheEntry(
             "the plan of the period that starts at this sample",
             ValueProducer(
-                allocate=lambda: AbstractValue.Make(_Plan({}, np.zeros(3))),
+                allocate=lambda: AbstractValue.Make(_Plan([], np.zeros(3))),
                 calc=lambda context, value: value.set_value(self._calc_plan(context)),
             ),
             prerequisites_of_calc={self.all_sources_ticket()},
@@ -407,94 +432,105 @@ class JointTrajectoryGenerator(LeafSystem):
     def _update(self, context, discrete_state):
         # Drake hands the handler a copy of the current discrete state, so
         # only the groups the plan names are written.
-        for index, value in self._plan.Eval(context).groups.items():
-            discrete_state.get_mutable_vector(index).SetFromVector(value)
+        set_value = discrete_state.set_value
+        for index, value in self._plan.Eval(context).groups:
+            set_value(index, value)
 
     def _calc_plan(self, context) -> _Plan:
-        state = context.get_discrete_state()
-        groups = {}
+        # The hot path of every sample (BUILD_NOTES, "Speed"): each input and
+        # state group read once, three-vectors as Python floats where numpy's
+        # per-call cost exceeds the arithmetic, and only the groups that
+        # change are named (the counters and flags rarely do).
+        group = context.get_discrete_state().get_value
+        (q_index, v_index, a_index, p_AT_index, enabled_index, reachable_index,
+         rejected_index, input_index, compensation_index, scale_index,
+         duration_index, replans_index) = self._groups  # fmt: skip
+        groups = []
         # Each input once: an Eval costs more than the arithmetic on it.
         X_WS = self._pose_port.Eval(context)
         R_WS = X_WS.rotation().matrix()
-        was_enabled = state.get_vector(self._enabled_index).GetAtIndex(0) > 0.5
+        was_enabled = group(enabled_index)[0] > 0.5
         enable = float(self._enable_port.Eval(context)[0])
         p_AT, rejected = None, not math.isfinite(enable)
         if enable > 0.5:
             if was_enabled and not self._dynamic_correction:
-                p_AT = state.get_vector(self._p_AT_index).get_value()  # frozen at the edge
+                p_AT = group(p_AT_index).copy()  # frozen at the edge
             else:
                 p_AT = self._measured_target(context, X_WS, R_WS)
             rejected = p_AT is None
         if rejected:
-            count = state.get_vector(self._rejected_index).GetAtIndex(0) + 1.0
-            groups[self._rejected_index] = [count]
+            groups.append((rejected_index, [group(rejected_index)[0] + 1.0]))
         enabled = p_AT is not None
         if enabled != was_enabled:
-            groups[self._enabled_index] = [1.0 if enabled else 0.0]
+            groups.append((enabled_index, [1.0 if enabled else 0.0]))
 
-        q = state.get_vector(self._q_index).get_value()
-        v = state.get_vector(self._v_index).get_value()
-        a = state.get_vector(self._a_index).get_value()
-        scale = state.get_vector(self._scale_index).GetAtIndex(0)
-        previous_duration = state.get_vector(self._duration_index).GetAtIndex(0)
-        at_rest = not (v.any() or a.any())
+        q, v, a = group(q_index), group(v_index), group(a_index)
+        q_list = q.tolist()
+        scale = previous_scale = group(scale_index)[0]
+        previous_duration = group(duration_index)[0]
+        at_rest = not (any(v.tolist()) or any(a.tolist()))
         start = (q, v, a)
         end, duration = start, 0.0
         if enabled:
-            groups[self._p_AT_index] = p_AT
-            goal, is_reachable = self._joint_goal(p_AT, q[0])
-            groups[self._reachable_index] = [1.0 if is_reachable else 0.0]
-            if at_rest and (np.abs(goal - q) <= self._settle_distance).all():
+            groups.append((p_AT_index, p_AT))
+            goal, is_reachable = self._joint_goal(p_AT, q_list[0])
+            reachable = 1.0 if is_reachable else 0.0
+            if reachable != group(reachable_index)[0]:
+                groups.append((reachable_index, [reachable]))
+            if at_rest and all(
+                abs(g - x) <= d for g, x, d in zip(goal, q_list, self._settle_floats, strict=True)
+            ):
                 # From rest, a move this short ends within the period: the
                 # step lands on the goal at rest (what _move_step returns
                 # through _sample, without building a ruckig trajectory).
                 # Dynamic correction moves a held goal by ~1e-9 rad a period.
-                zeros = np.zeros(NUM_JOINTS)
-                end = (goal, zeros, zeros)
+                end = (np.array(goal), _ZEROS, _ZEROS)
             else:
+                goal = np.array(goal)
                 if at_rest:
                     scale = self._move_scale(context, X_WS, R_WS, q, goal)
                 end, duration, replanned = self._move_step(
                     q, v, a, goal, self._limits.scaled(scale), previous_duration
                 )
                 if replanned:
-                    count = state.get_vector(self._replans_index).GetAtIndex(0) + 1.0
-                    groups[self._replans_index] = [count]
+                    groups.append((replans_index, [group(replans_index)[0] + 1.0]))
         elif not at_rest:
             end, duration = self._brake_step(q, v, a, self._limits.scaled(scale))
-        if not (end[1].any() or end[2].any()):
+        end_at_rest = not (any(end[1].tolist()) or any(end[2].tolist()))
+        if end_at_rest:
             scale = 1.0  # the move ends at rest: the next one is planned anew
-        groups[self._scale_index] = [scale]
-        groups[self._duration_index] = [duration]
-        for index, value in zip((self._q_index, self._v_index, self._a_index), end, strict=True):
-            groups[index] = value
-        compensation_W = self._period_loads(context, X_WS, R_WS, start, end, groups)
-        groups[self._compensation_index] = compensation_W
-        # Plain int keys: Drake copies cache values (deepcopy) with contexts.
-        groups = {int(index): value for index, value in groups.items()}
+        if scale != previous_scale:
+            groups.append((scale_index, [scale]))
+        if duration != previous_duration:
+            groups.append((duration_index, [duration]))
+        if end is not start:
+            groups += ((q_index, end[0]), (v_index, end[1]), (a_index, end[2]))
+        compensation_W, reference_input = self._period_loads(
+            context, X_WS, R_WS, start, end, at_rest and end_at_rest
+        )
+        groups.append((input_index, reference_input))
+        groups.append((compensation_index, compensation_W))
         return _Plan(groups, R_WS.T @ compensation_W)
 
     # ---------------------------------------------------------------- pieces
 
-    def _period_loads(self, context, X_WS, R_WS, start, end, groups) -> np.ndarray:
-        """Writes the reference's input for the period from ``start`` to
-        ``end`` into ``groups``; returns the compensation torque (W)."""
-        position = self._hermite @ np.concatenate([start, end])
-        torque = np.zeros((joint_reference.TORQUE_DEGREE + 1, NUM_JOINTS))
-        compensation_W = np.zeros(3)
+    def _period_loads(self, context, X_WS, R_WS, start, end, resting):
+        """The compensation torque (W) and the reference's input for the
+        period from ``start`` to ``end`` (``resting``: both at rest)."""
+        position = self._hermite @ np.array([*start, *end])
+        torque = None
+        compensation_W = _ZEROS
         # A period that starts and ends at rest needs the model only while
         # the satellite turns or its actuator pushes: that is what moves an
         # arm held at rest (a slew). Below these the feed-forward would be
         # < 0.01 N·m, which the servo's integral takes.
-        w_WS_S = _optional(self._rate_port, context)
-        feedback_W = _optional(self._torque_port, context)
+        rate_port, torque_port = self._rate_port, self._torque_port
+        w_WS_S = rate_port.Eval(context) if rate_port.HasValue(context) else _ZEROS
+        feedback_W = torque_port.Eval(context) if torque_port.HasValue(context) else _ZEROS
         modelled = self._dynamics is not None and (
-            start[1].any()
-            or start[2].any()
-            or end[1].any()
-            or end[2].any()
-            or max(map(abs, w_WS_S)) > _HOLD_RATE
-            or max(map(abs, feedback_W)) > _HOLD_TORQUE
+            not resting
+            or max(map(abs, w_WS_S.tolist())) > _HOLD_RATE
+            or max(map(abs, feedback_W.tolist())) > _HOLD_TORQUE
         )
         if modelled:
             theta = self._mid_position @ position
@@ -515,9 +551,11 @@ class JointTrajectoryGenerator(LeafSystem):
                 # times those of θ̈_d, plus the constant.
                 torque = position[2:] @ maps.joint_inertia.T
                 torque[0] += maps.joint_bias + maps.joint_per_torque_W @ torque_W
-        z = _optional(self._reference_port, context)
-        groups[self._input_index] = joint_reference.reference_inputs(position, torque, z)
-        return compensation_W
+        if torque is None:
+            torque = self._zero_torque
+        port = self._reference_port
+        z = port.Eval(context) if port.HasValue(context) else self._zero_reference_state
+        return compensation_W, joint_reference.reference_inputs(position, torque, z)
 
     def _attitude_control_on(self, context) -> bool:
         port = self._control_port
@@ -561,8 +599,9 @@ class JointTrajectoryGenerator(LeafSystem):
             return None
         return target_in_arm_frame_unchecked(R_WS, p_WS, p_WT)
 
-    def _joint_goal(self, p_AT: np.ndarray, theta1: float) -> tuple[np.ndarray, bool]:
-        """The IK joint target clamped into the limits, and its reachability."""
+    def _joint_goal(self, p_AT: np.ndarray, theta1: float) -> tuple[tuple, bool]:
+        """The IK joint target clamped into the limits (three floats), and its
+        reachability."""
         x, y, z = p_AT.tolist()
         solution, reachable = inverse_kinematics_unchecked(x, y, z, self._geometry, float(theta1))
         # On three Python floats: cheaper than numpy here.
@@ -572,7 +611,7 @@ class JointTrajectoryGenerator(LeafSystem):
                 solution, self._q_min_floats, self._q_max_floats, strict=True
             )
         )
-        return np.array(goal), reachable and goal == solution
+        return goal, reachable and goal == solution
 
     def _trajectory(
         self, interface, limits, q, v, a, goal=None, synchronization=Synchronization.No
