@@ -34,6 +34,12 @@ from pydrake.systems.framework import LeafSystem, ValueProducer
 from saros_drake.config import AttitudeControlConfig
 from saros_drake.kinematics import rotation_from_attitude_angles
 
+# Shared read-only values the callbacks write (copied into the state).
+_ZEROS = np.zeros(3)
+_ZEROS.flags.writeable = False
+_ONE = np.ones(1)
+_ONE.flags.writeable = False
+
 
 def rotation_vector(R_AB: RotationMatrix) -> np.ndarray:
     """The rotation vector (axis · angle, angle in [0, π]) of R_AB (rad).
@@ -139,6 +145,10 @@ class AttitudePid(LeafSystem):
         self._compensation = self.DeclareVectorInputPort("compensation_torque_S", 3)
 
         groups = [self.DeclareDiscreteState(size) for size in self.GROUP_SIZES]
+        self._zero_groups = tuple(np.zeros(size) for size in self.GROUP_SIZES)
+        for zeros in self._zero_groups:
+            zeros.flags.writeable = False
+        self._command_memo = None
         self.DeclarePeriodicDiscreteUpdateEvent(
             period_sec=self._period, offset_sec=0.0, update=self._update
         )
@@ -185,8 +195,17 @@ class AttitudePid(LeafSystem):
 
     def attitude_error(self, X_WS: RigidTransform, attitude_command) -> np.ndarray:
         """e = log(R_WSᵀ R_WC), the rotation vector from S to C in S (rad)."""
-        R_WC = RotationMatrix(rotation_from_attitude_angles(attitude_command))
-        return rotation_vector(X_WS.rotation().InvertAndCompose(R_WC))
+        return rotation_vector(X_WS.rotation().InvertAndCompose(self._commanded(attitude_command)))
+
+    def _commanded(self, attitude_command) -> RotationMatrix:
+        """R_WC of the 1-2-3 angles ``attitude_command`` (rad). The command is
+        piecewise constant, so the last one is remembered: a memo of a pure
+        function (same angles, same matrix), not state."""
+        key = tuple(np.asarray(attitude_command, dtype=float).tolist())
+        memo = self._command_memo
+        if memo is None or memo[0] != key:
+            memo = self._command_memo = (key, RotationMatrix(rotation_from_attitude_angles(key)))
+        return memo[1]
 
     def _calc_law(self, context, value):
         """(demand_S, error, integral, R_WS, R_WS · sat(demand_S)) of this
@@ -195,8 +214,9 @@ class AttitudePid(LeafSystem):
         if not self._enable.Eval(context)[0] > 0.5:
             value.set_value(())
             return
-        if context.get_discrete_state(self.ENABLED).GetAtIndex(0) > 0.5:
-            integral = context.get_discrete_state(self.INTEGRAL).get_value().tolist()
+        group = context.get_discrete_state().get_value
+        if group(self.ENABLED)[0] > 0.5:
+            integral = group(self.INTEGRAL).tolist()
         else:
             integral = [0.0, 0.0, 0.0]  # rising edge: reset
         X_WS = self._X_WS.Eval(context)
@@ -208,9 +228,9 @@ class AttitudePid(LeafSystem):
             feedforward = (0.0, 0.0, 0.0)
         # Per axis, on Python floats (three numbers: cheaper than numpy).
         demand = [
-            self._kp[i] * e + self._ki[i] * stored - self._kd[i] * w + ff
-            for i, (e, w, ff, stored) in enumerate(
-                zip(error, rate, feedforward, integral, strict=True)
+            kp * e + ki * stored - kd * w + ff
+            for kp, ki, kd, e, w, ff, stored in zip(
+                self._kp, self._ki, self._kd, error, rate, feedforward, integral, strict=True
             )
         ]
         R_WS = X_WS.rotation().matrix()
@@ -218,7 +238,7 @@ class AttitudePid(LeafSystem):
 
     def _calc_feedback_torque_W(self, context, output):
         law = self._law.Eval(context)
-        output.SetFromVector(np.zeros(3) if not law else law[4])
+        output.SetFromVector(law[4] if law else _ZEROS)
 
     def _saturated(self, demand):
         return [
@@ -227,32 +247,38 @@ class AttitudePid(LeafSystem):
 
     def _update(self, context, discrete_state):
         law = self._law.Eval(context)
+        set_value = discrete_state.set_value
         if not law:
-            for group, size in enumerate(self.GROUP_SIZES):
-                discrete_state.get_mutable_vector(group).SetFromVector(np.zeros(size))
+            for group, zeros in enumerate(self._zero_groups):
+                set_value(group, zeros)
             return
         demand, error, integral, R_WS, _ = law
         if self._compensation.HasValue(context):
-            demand = [u + c for u, c in zip(demand, self._compensation.Eval(context), strict=True)]
+            demand = [
+                u + c
+                for u, c in zip(demand, self._compensation.Eval(context).tolist(), strict=True)
+            ]
         torque_S = self._saturated(demand)
         next_integral = []
-        for i, (u, e, stored) in enumerate(zip(demand, error, integral, strict=True)):
-            limit = self._torque_limit[i]
+        for u, e, stored, limit, band, bound in zip(
+            demand,
+            error,
+            integral,
+            self._torque_limit,
+            self._integral_band,
+            self._integral_limit,
+            strict=True,
+        ):
             # Conditional integration: an axis saturated in the direction of
             # its error does not integrate (anti-windup), nor one whose error
             # is outside the band.
-            winding = (
-                (u > limit and e > 0.0)
-                or (u < -limit and e < 0.0)
-                or abs(e) > self._integral_band[i]
-            )
+            winding = (u > limit and e > 0.0) or (u < -limit and e < 0.0) or abs(e) > band
             stored = stored if winding else stored + self._period * e
-            bound = self._integral_limit[i]
             next_integral.append(min(max(stored, -bound), bound))
-        discrete_state.get_mutable_vector(self.INTEGRAL).SetFromVector(next_integral)
-        discrete_state.get_mutable_vector(self.ENABLED).SetAtIndex(0, 1.0)
-        discrete_state.get_mutable_vector(self.TORQUE_S).SetFromVector(torque_S)
-        discrete_state.get_mutable_vector(self.TORQUE_W).SetFromVector(R_WS @ torque_S)
+        set_value(self.INTEGRAL, next_integral)
+        set_value(self.ENABLED, _ONE)
+        set_value(self.TORQUE_S, torque_S)
+        set_value(self.TORQUE_W, R_WS @ torque_S)
 
     def _calc_spatial_force(self, context, output):
         torque_W = context.get_discrete_state(self.TORQUE_W).get_value()
