@@ -623,16 +623,17 @@ class JointTrajectoryGenerator(LeafSystem):
         inp.control_interface = interface
         inp.synchronization = synchronization
         # Limits in rad/s, rad/s², rad/s³ per joint. min/max_position stay at
-        # ±inf: the community version ignores them (module docstring).
-        inp.max_velocity = limits.velocity
-        inp.max_acceleration = limits.acceleration
-        inp.max_jerk = limits.jerk
-        inp.current_position = q
-        inp.current_velocity = v
-        inp.current_acceleration = a
-        inp.target_position = q if goal is None else goal
-        inp.target_velocity = np.zeros(NUM_JOINTS)
-        inp.target_acceleration = np.zeros(NUM_JOINTS)
+        # ±inf: the community version ignores them (module docstring). Lists,
+        # not arrays: the binding takes a list of three floats 5x faster.
+        inp.max_velocity = limits.velocity.tolist()
+        inp.max_acceleration = limits.acceleration.tolist()
+        inp.max_jerk = limits.jerk.tolist()
+        inp.current_position = q.tolist()
+        inp.current_velocity = v.tolist()
+        inp.current_acceleration = a.tolist()
+        inp.target_position = (q if goal is None else goal).tolist()
+        inp.target_velocity = [0.0] * NUM_JOINTS
+        inp.target_acceleration = [0.0] * NUM_JOINTS
         trajectory = Trajectory(NUM_JOINTS)
         try:
             # The Python binding raises on most errors instead of returning
