@@ -105,95 +105,194 @@ def bench_scenarios(
     return rows
 
 
+def _stress_ng() -> str:
+    """The path of ``stress-ng`` (Debian's package), installed with apt-get
+    when missing. RuntimeError if it cannot be had."""
+    import shutil
+    import subprocess
+
+    path = shutil.which("stress-ng")
+    if path:
+        return path
+    print("stress-ng is missing: apt-get update && apt-get install -y stress-ng", flush=True)
+    for command in (["apt-get", "update"], ["apt-get", "install", "-y", "stress-ng"]):
+        done = subprocess.run(command, capture_output=True, text=True)
+        if done.returncode != 0:
+            raise RuntimeError(
+                f"{' '.join(command)} failed ({done.returncode}): {done.stderr.strip()[-300:]}"
+            )
+    path = shutil.which("stress-ng")
+    if not path:
+        raise RuntimeError("stress-ng is not on PATH after apt-get install")
+    return path
+
+
 @contextlib.contextmanager
 def _busy_core(enabled: bool):
-    """A second process spinning on one core while the benchmark runs."""
+    """``stress-ng --cpu 1`` (one core busy) while the block runs."""
     import subprocess
-    import sys
 
     if not enabled:
         yield
         return
-    spinner = subprocess.Popen([sys.executable, "-c", "while True: pass"])
+    stress = subprocess.Popen(
+        [_stress_ng(), "--cpu", "1", "--quiet"],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
     try:
         yield
     finally:
-        spinner.kill()
-        spinner.wait()
+        stress.terminate()
+        stress.wait()
 
 
 def _bare_loop(duration: float, rate: float):
-    """The same pacing with nothing to simulate: a 152-byte datagram to a
-    socket nobody reads, for comparison with the full HIL loop."""
+    """The inline pacing with nothing to simulate, at the same priority as
+    the HIL loop: a 152-byte datagram to a socket nobody reads, for
+    comparison (what this machine allows a loop that does nothing else)."""
     from saros_drake.hil.realtime import DeadlineMonitor, run_paced
+    from saros_drake.hil.sender import SIMULATION_PRIORITY
     from saros_drake.hil.sockets import UdpSender, free_udp_port
 
     sender = UdpSender(("127.0.0.1", free_udp_port()))
     payload = bytes(152)
     monitor = DeadlineMonitor(1.0 / rate, 1.0 / rate, "warn", 1)
     try:
-        return run_paced(
+        timing = run_paced(
             lambda t: None,
             lambda: sender.send(payload),
             duration,
             monitor,
             sent_at=lambda: sender.last_sent_at,
+            priority=SIMULATION_PRIORITY,
         )
     finally:
         sender.close()
+    sent = monitor.record.as_arrays()["sent"]
+    return timing, _most_in_window(sent)
 
 
-def bench_hil(duration: float = 60.0) -> list[dict]:
-    """``saros bench hil``: Test 6 for ``duration`` s at real-time rate 1.0
-    against ``saros epos-mock`` in its own process, idle and with one core
-    busy, and a bare 250 Hz loop measured the same way."""
+def _most_in_window(times, window: float = 0.020) -> int:
+    """The most datagrams sent within any ``window`` s (send times, s, sorted)."""
+    import numpy as np
+
+    times = np.asarray(times)
+    if len(times) == 0:
+        return 0
+    return int((np.searchsorted(times, times + window, side="left") - np.arange(len(times))).max())
+
+
+@contextlib.contextmanager
+def _emulator():
+    """``saros epos-mock`` in its own process on a free loopback port;
+    yields its "HOST:PORT" (it answers to the address it hears from)."""
     import subprocess
     import sys
 
-    from saros_drake.hil.run import run_hil
     from saros_drake.hil.sockets import free_udp_port
 
+    address = f"127.0.0.1:{free_udp_port()}"
+    mock = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "saros_drake.hil.epos_mock",
+            "--listen",
+            address,
+            "--quiet",
+            "--log",
+            "/dev/null",
+        ],
+        stdout=subprocess.DEVNULL,
+    )
+    try:
+        time.sleep(1.0)  # let the emulator bind
+        yield address
+    finally:
+        mock.terminate()
+        mock.wait(timeout=10)
+
+
+def _hil_run(duration: float, sender: str, *, scenario: str = "test6"):
+    """``scenario`` for ``duration`` s (longer than the scenario: its end
+    is moved, nothing else) against the emulator; (HilResult, most in 20 ms)."""
+    from saros_drake.hil.run import hil_config, run_hil
+    from saros_drake.scenarios import resolve_scenario
+
+    config = resolve_scenario(scenario)
+    config.scenario.duration = max(config.scenario.duration, float(duration))
+    config.hil.sender = sender
+    with _emulator() as epos:
+        hil = run_hil(hil_config(config, duration=duration, epos_address=epos))
+    record = hil.record
+    return hil, _most_in_window(record.out_time[: record.n_out])
+
+
+_ROW = "{:<47} {:>7} {:>7} {:>7} {:>8} {:>8} {:>6}"
+
+
+def _print_row(name: str, timing, most: int) -> None:
+    print(
+        _ROW.format(
+            name,
+            f"{timing.realtime_factor:.4f}",
+            f"{timing.lateness_p50 * 1e3:.3f}",
+            f"{timing.lateness_p99 * 1e3:.3f}",
+            f"{timing.lateness_max * 1e3:.2f}",
+            f"{timing.missed_fraction:.3%}",
+            most,
+        ),
+        flush=True,
+    )
+
+
+def bench_hil(duration: float = 60.0, *, inline: bool = True) -> list[dict]:
+    """``saros bench hil``: Test 6 for ``duration`` s at real-time rate 1.0
+    against ``saros epos-mock`` in its own process, idle and with one core
+    busy (``stress-ng --cpu 1``), each beside a bare 250 Hz loop measured in
+    the same minutes; with ``inline`` also with the inline sender
+    (``hil.sender: inline``, the loop before the sender process).
+
+    The targets (issue 11): idle at most 0.05 % missed and lateness p99 at
+    most 0.5 ms; one core busy at most 0.5 % and 1 ms; never more than 6
+    datagrams in 20 ms.
+    """
     rows = []
-    print(f"{'run':<34} {'RTF':>7} {'p50 ms':>7} {'p99 ms':>7} {'max ms':>7} {'missed':>8}")
+    print(_ROW.format("run", "RTF", "p50 ms", "p99 ms", "max ms", "missed", "/20ms"))
     for busy in (False, True):
         label = "one core busy" if busy else "idle"
         with _busy_core(busy):
-            bare = _bare_loop(duration, 250.0)
-            epos, listen = free_udp_port(), free_udp_port()
-            mock = subprocess.Popen(
-                [
-                    sys.executable,
-                    "-m",
-                    "saros_drake.hil.epos_mock",
-                    "--listen",
-                    f"127.0.0.1:{epos}",
-                    "--reply",
-                    f"127.0.0.1:{listen}",
-                    "--quiet",
-                    "--log",
-                    "/dev/null",
-                ],
-                stdout=subprocess.DEVNULL,
-            )
-            try:
-                time.sleep(0.5)  # let the emulator bind
-                hil = run_hil(
-                    "test6",
-                    epos=f"127.0.0.1:{epos}",
-                    listen=f"127.0.0.1:{listen}",
-                    duration=duration,
-                )
-            finally:
-                mock.terminate()
-                mock.wait(timeout=10)
-        for name, timing in (
-            (f"bare 250 Hz loop, {label}", bare),
-            (f"saros hil test6 vs epos-mock, {label}", hil.timing),
-        ):
-            print(
-                f"{name:<34} {timing.realtime_factor:7.4f} {timing.lateness_p50 * 1e3:7.3f} "
-                f"{timing.lateness_p99 * 1e3:7.3f} {timing.lateness_max * 1e3:7.3f} "
-                f"{timing.missed_fraction:8.3%}"
-            )
-            rows.append({"run": name, "timing": timing})
+            runs = [(f"bare 250 Hz loop, {label}", *_bare_loop(duration, 250.0))]
+            _print_row(*runs[-1])
+            for sender in ("process", "inline") if inline else ("process",):
+                hil, most = _hil_run(duration, sender)
+                runs.append((f"saros hil test6, {sender} sender, {label}", hil.timing, most))
+                _print_row(*runs[-1])
+        for name, timing, most in runs:
+            rows.append({"run": name, "timing": timing, "most_in_20ms": most})
+        granted = runs[1][1].realtime
+        print(f"  ({label}: {granted})", flush=True)
     return rows
+
+
+def soak_hil(duration: float = 600.0) -> dict:
+    """``saros bench hil --soak S``: one ``saros hil`` run of Test 6 lasting
+    ``duration`` s against the emulator with ``stress-ng --cpu 1`` running;
+    it passes when it does not abort (the default policy: 100 consecutive
+    misses, as KUKA RSI)."""
+    print(f"soak: saros hil test6 for {duration:g} s, stress-ng --cpu 1 running", flush=True)
+    print(_ROW.format("run", "RTF", "p50 ms", "p99 ms", "max ms", "missed", "/20ms"))
+    with _busy_core(True):
+        hil, most = _hil_run(duration, "process")
+    timing = hil.timing
+    _print_row(f"soak {duration:g} s, one core busy", timing, most)
+    print("\n".join(f"  {line}" for line in hil.summary_lines()))
+    verdict = "ABORTED" if timing.aborted else "did not abort"
+    print(
+        f"soak: {verdict}; {timing.cycles_missed} of {timing.cycles_sent + timing.cycles_missed} "
+        f"cycles missed, {timing.late_cycles} later than the limit, at most {most} datagrams "
+        "in 20 ms",
+        flush=True,
+    )
+    return {"timing": timing, "most_in_20ms": most, "aborted": timing.aborted}

@@ -492,6 +492,17 @@ def _bench(args) -> int:
     from saros_drake.bench import bench_scenarios
     from saros_drake.config import ConfigError
 
+    if args.soak is not None and args.scenarios != ["hil"]:
+        print(
+            "saros bench: error: --soak: only with 'saros bench hil', got scenarios "
+            f"{' '.join(args.scenarios)!r}",
+            file=sys.stderr,
+        )
+        return EXIT_BAD_INPUT
+    if args.scenarios == ["hil"] and args.soak is not None:
+        from saros_drake.bench import soak_hil
+
+        return EXIT_ABORTED if soak_hil(args.soak)["aborted"] else EXIT_OK
     if args.scenarios == ["hil"] and args.prediction:
         from saros_drake.hil.prediction import bench_prediction
 
@@ -738,6 +749,14 @@ def build_parser() -> argparse.ArgumentParser:
         help="with 'hil': the target predictor's acceptance, two runs of 21 s against "
         "saros epos-mock --latency 0.02 with the target moving at 1 cm/s for 20 s, "
         "with and without hil.target_prediction, and their tracking errors",
+    )
+    bench.add_argument(
+        "--soak",
+        type=_duration,
+        default=None,
+        metavar="S",
+        help="with 'hil': one saros hil run of Test 6 lasting S s (e.g. 600) against saros "
+        "epos-mock with stress-ng --cpu 1 running; exit 3 if it aborted",
     )
     bench.set_defaults(handler=_bench)
     return parser

@@ -341,6 +341,17 @@ class HilConfig:
     #: its first stall of 0.12 s.
     miss_policy: str = "abort"
     abort_after_misses: int = 100
+    #: Who puts the chaser states on the wire: "process" (a small sender
+    #: process of its own, SCHED_FIFO where the OS allows, sends each
+    #: precomputed datagram at its deadline while the simulation computes
+    #: the next: saros_drake/hil/sender.py) or "inline" (the simulation's
+    #: loop sends each itself, between two advances).
+    sender: str = "process"
+    #: With the sender process: how many periods earlier than the inline
+    #: loop a chaser state is computed (each one adds a period, 4 ms at
+    #: 250 Hz, to the loop's delay and to the time the simulation may take
+    #: over a cycle without a miss). 0..4.
+    compute_ahead: int = 1
     #: Extrapolate the facility's target to the moment the facility applies
     #: the chaser state computed now, from its age, its measured velocity
     #: and the measured round-trip delay (wire version 2's applied echo).
@@ -1111,4 +1122,10 @@ def _validate_hil(hil: HilConfig, source: str) -> None:
     if hil.abort_after_misses < 1:
         raise ConfigError(
             f"{source}: hil.abort_after_misses must be >= 1, got {hil.abort_after_misses!r}"
+        )
+    if hil.sender not in ("process", "inline"):
+        raise ConfigError(f"{source}: hil.sender = {hil.sender!r} must be 'process' or 'inline'")
+    if isinstance(hil.compute_ahead, bool) or hil.compute_ahead not in range(5):
+        raise ConfigError(
+            f"{source}: hil.compute_ahead must be a whole number 0..4, got {hil.compute_ahead!r}"
         )

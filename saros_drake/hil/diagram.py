@@ -16,6 +16,7 @@ from saros_drake.hil.publisher import EposPublisher, LinkFlags
 from saros_drake.hil.receiver import AlertPrinter, EposReceiver, LinkRules
 from saros_drake.hil.record import LinkRecord
 from saros_drake.hil.safety import SafetySupervisor
+from saros_drake.hil.sender import SENDER_PRIORITY, ProcessSender
 from saros_drake.hil.sockets import UdpReceiver, UdpSender, bind_udp, check_route, resolve_address
 
 
@@ -96,11 +97,19 @@ class HilLink:
             send_socket.close()
             raise
         record = LinkRecord(cycles=math.floor(config.scenario.duration * hil.rate + 1e-9) + 2)
+        sender = UdpSender(
+            epos, sock=send_socket, signer=Signer(key) if key else None, record=record
+        )
+        if hil.sender == "process":
+            # Started by the real-time loop, stopped by close().
+            sender = ProcessSender(sender, key=key, period=1.0 / hil.rate, priority=SENDER_PRIORITY)
         return cls(
-            sender=UdpSender(
-                epos, sock=send_socket, signer=Signer(key) if key else None, record=record
+            sender=sender,
+            receiver=UdpReceiver(
+                sock=receive_socket,
+                record=record,
+                sync=sender.collect if isinstance(sender, ProcessSender) else None,
             ),
-            receiver=UdpReceiver(sock=receive_socket, record=record),
             flags=LinkFlags(),
             peer=peer,
             key=key,
@@ -108,7 +117,7 @@ class HilLink:
         )
 
     def close(self) -> None:
-        self.sender.close()
+        self.sender.close()  # a sender process is stopped first
         self.receiver.close()
 
 
@@ -153,6 +162,12 @@ class HilSaros:
 
     def set_initial_state(self, root_context) -> None:
         self.saros.set_initial_state(root_context)
+
+    def mass_properties(self, root_context):
+        return self.saros.mass_properties(root_context)
+
+    def set_mass_properties(self, root_context, M_BBo_B) -> None:
+        self.saros.set_mass_properties(root_context, M_BBo_B)
 
 
 def add_hil_saros(

@@ -26,8 +26,11 @@ bunch sends up even at one per slot).
 """
 
 import collections
+import contextlib
+import dataclasses
 import gc
 import math
+import os
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -77,6 +80,11 @@ class TimingSummary:
     late_cycles: int
     aborted: bool
     abort_reason: str
+    #: What the OS allowed the loop (and the sender process), in words.
+    realtime: str = ""
+    #: Of the cycles missed, those the sender process dropped (handed over
+    #: too late, or the burst guard); the rest the loop skipped itself.
+    sender_dropped: int = 0
 
     @property
     def realtime_factor(self) -> float:
@@ -88,14 +96,20 @@ class TimingSummary:
         return self.cycles_missed / total if total else 0.0
 
     def lines(self) -> list[str]:
-        return [
-            f"real-time factor {self.realtime_factor:.4f} ({self.sim_time:.3f} s simulated in "
-            f"{self.wall_time:.3f} s)",
-            f"cycles sent {self.cycles_sent} at {1.0 / self.period:g} Hz, missed (skipped) "
-            f"{self.cycles_missed} ({self.missed_fraction:.3%})",
-            f"lateness p50 {self.lateness_p50 * 1e3:.3f} ms, p99 {self.lateness_p99 * 1e3:.3f} ms, "
-            f"max {self.lateness_max * 1e3:.3f} ms; later than the limit: {self.late_cycles}",
-        ] + ([f"ABORTED: {self.abort_reason}"] if self.aborted else [])
+        return (
+            [
+                f"real-time factor {self.realtime_factor:.4f} ({self.sim_time:.3f} s simulated in "
+                f"{self.wall_time:.3f} s)",
+                f"cycles sent {self.cycles_sent} at {1.0 / self.period:g} Hz, missed (skipped) "
+                f"{self.cycles_missed} ({self.missed_fraction:.3%})"
+                + (f", {self.sender_dropped} by the sender" if self.sender_dropped else ""),
+                f"lateness p50 {self.lateness_p50 * 1e3:.3f} ms, "
+                f"p99 {self.lateness_p99 * 1e3:.3f} ms, max {self.lateness_max * 1e3:.3f} ms; "
+                f"later than the limit: {self.late_cycles}",
+            ]
+            + ([f"real-time scheduling: {self.realtime}"] if self.realtime else [])
+            + ([f"ABORTED: {self.abort_reason}"] if self.aborted else [])
+        )
 
 
 class DeadlineMonitor:
@@ -193,6 +207,7 @@ def run_paced(
     sleep=time.sleep,
     stall: Callable[[int], None] | None = None,
     stop: Callable[[], str] | None = None,
+    priority: int = 0,
 ) -> TimingSummary:
     """Runs cycles k = 0, 1, ... until t_k = k·period passes ``duration``,
     or until ``stop()`` returns a reason (a signal's name): the facility is
@@ -209,23 +224,54 @@ def run_paced(
         stall: called at every cycle before waiting (tests inject stalls).
         stop: polled after every send; "" to go on.
         clock, sleep: the monotonic clock and the sleep (tests inject fakes).
+        priority: SCHED_FIFO priority asked for the loop's thread while it
+            runs (0: none asked; see ``realtime_scheduling``).
     """
-    # The cyclic garbage collector pauses for milliseconds at unpredictable
-    # times; the loop's own objects are freed by reference counting, so it
-    # is switched off for the run (and the heap frozen so that a collection
-    # after the run does not walk it all).
+    with _quiet_heap(), realtime_scheduling(priority) as granted:
+        summary = _run_cycles(
+            advance, publish, duration, monitor, sent_at, link_flags, clock, sleep, stall, stop
+        )
+    return dataclasses.replace(summary, realtime=granted)
+
+
+@contextlib.contextmanager
+def _quiet_heap():
+    """The cyclic garbage collector pauses for milliseconds at
+    unpredictable times; the loop's own objects are freed by reference
+    counting, so it is switched off for the run (and the heap frozen so that
+    a collection after the run does not walk it all)."""
     gc.collect()
     gc.freeze()
     was_enabled = gc.isenabled()
     gc.disable()
     try:
-        return _run_cycles(
-            advance, publish, duration, monitor, sent_at, link_flags, clock, sleep, stall, stop
-        )
+        yield
     finally:
         if was_enabled:
             gc.enable()
         gc.unfreeze()
+
+
+@contextlib.contextmanager
+def realtime_scheduling(priority: int):
+    """SCHED_FIFO at ``priority`` for the calling thread while the block
+    runs (0: nothing asked), the previous policy restored after; yields
+    what the OS said, in words (a refusal is said, not raised)."""
+    if priority <= 0:
+        yield ""
+        return
+    try:
+        previous = (os.sched_getscheduler(0), os.sched_getparam(0))
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+    except (OSError, AttributeError) as error:
+        reason = getattr(error, "strerror", None) or str(error)
+        yield f"simulation: SCHED_FIFO refused ({reason})"
+        return
+    try:
+        yield f"simulation: SCHED_FIFO {priority}"
+    finally:
+        with contextlib.suppress(OSError):
+            os.sched_setscheduler(0, previous[0], previous[1])
 
 
 #: The burst guard: never more than this many datagrams ...
@@ -286,9 +332,129 @@ def _run_cycles(
         if monitor.should_abort or (stop is not None and stop()):
             # Tell the facility before going quiet: one last datagram, flagged.
             if link_flags is not None:
-                link_flags.flags |= Status.ABORTING
+                link_flags.flags = Status.ABORTING
             publish()
             break
         cycle += 1
+    wall_time = clock() - start
+    return monitor.summary(sim_time=min(cycle, last_cycle) * period, wall_time=wall_time)
+
+
+def run_ahead(
+    advance: Callable[[float], None],
+    publish: Callable[[], None],
+    duration: float,
+    monitor: DeadlineMonitor,
+    sender,
+    *,
+    ahead: int = 1,
+    link_flags=None,
+    clock=time.monotonic,
+    sleep=time.sleep,
+    stall: Callable[[int], None] | None = None,
+    stop: Callable[[], str] | None = None,
+    priority: int = 0,
+) -> TimingSummary:
+    """The cycles of :func:`run_paced`, sent by a sender process
+    (``saros_drake.hil.sender.ProcessSender``): what must be punctual, the
+    datagram on the wire at t0 + t_k, is the sender's; this loop only has to
+    hand the datagram of cycle k over before that.
+
+    For cycle k it advances the simulation to t_k and hands the datagram
+    over with its deadline; then it sleeps until it is time to compute
+    cycle k + 1: ``ahead`` periods earlier than the inline loop would (which
+    computes cycle k + 1 after sending cycle k). Each period ahead is one
+    period of the loop's delay (a target state read in the receiver's
+    update reaches the wire that much later) and one period more that the
+    simulation may take over a cycle (a stall of the simulation's core, a
+    catch-up) without a miss; 0 keeps the inline loop's delay.
+
+    A cycle the loop reaches more than one period after its deadline is
+    skipped with the slots that passed, as in :func:`run_paced`; the sender
+    process skips (and counts) the datagram of a slot it could not send in
+    time, and the next datagram after a skipped slot carries
+    DEADLINE_MISSED. The monitor sees every cycle sent (from the sender's
+    reports, a cycle or two after the fact), so an abort, or ``stop()``,
+    comes that much later: the last datagram, flagged ABORTING, is sent at
+    once and supersedes those not yet sent.
+
+    Args: as :func:`run_paced`; ``sender`` the ProcessSender the
+        publisher sends through (started here, stopped at the end).
+    """
+    granted = sender.start()
+    try:
+        with _quiet_heap(), realtime_scheduling(priority) as ours:
+            summary = _run_ahead(
+                advance,
+                publish,
+                duration,
+                monitor,
+                sender,
+                ahead,
+                link_flags,
+                clock,
+                sleep,
+                stall,
+                stop,
+            )
+    finally:
+        sender.stop()
+    granted = "; ".join(text for text in (ours, f"sender process: {granted}") if text)
+    return dataclasses.replace(summary, realtime=granted, sender_dropped=sender.dropped)
+
+
+def _run_ahead(
+    advance, publish, duration, monitor, sender, ahead, link_flags, clock, sleep, stall, stop
+):
+    period = monitor.period
+    last_cycle = math.floor(duration / period + 1e-9)
+    advance(0.0)
+    # The first deadlines leave time to compute the first cycles ahead.
+    start = clock() + (ahead + 1) * period
+    last_sent = -1
+
+    def observe_sent():
+        nonlocal last_sent
+        sender.collect()
+        for cycle_sent, at in sender.take_sent():
+            sim = cycle_sent * period
+            monitor.observe(cycle_sent, sim, sim, at - start, cycle_sent - last_sent - 1)
+            last_sent = cycle_sent
+
+    cycle = 0
+    stopped = False
+    while cycle <= last_cycle:
+        sim_time = cycle * period
+        if cycle > 0:
+            advance(sim_time)
+        if stall is not None:
+            stall(cycle)
+        now = clock()
+        while now - (start + sim_time) > period and cycle < last_cycle:
+            # Too late for its slot (a stall): skip to the next slot still
+            # ahead of the clock (again, if catching up took that long).
+            cycle = min(math.floor((now - start) / period) + 1, last_cycle)
+            sim_time = cycle * period
+            advance(sim_time)
+            now = clock()
+        if link_flags is not None:
+            link_flags.flags = Status(0)  # the sender sets DEADLINE_MISSED
+        sender.plan(cycle, start + sim_time)
+        publish()
+        observe_sent()
+        if monitor.should_abort or (stop is not None and stop()):
+            stopped = True
+            break
+        cycle += 1
+        # Cycle k + 1 is computed from the deadline of cycle k - ahead on.
+        wait_until(start + (cycle - 1 - ahead) * period, clock=clock, sleep=sleep, spin=0.0)
+    if stopped:
+        # Tell the facility before going quiet: one last datagram, flagged.
+        if link_flags is not None:
+            link_flags.flags = Status.ABORTING
+        sender.plan_final()
+        publish()
+    sender.wait_reports(clock() + (ahead + 2) * period + 1.0)
+    observe_sent()
     wall_time = clock() - start
     return monitor.summary(sim_time=min(cycle, last_cycle) * period, wall_time=wall_time)

@@ -3,10 +3,12 @@
 What is recorded, per datagram:
 
 * out (chaser states, one per cycle): the bytes as sent (signed, with a
-  key), our monotonic clock right after the ``sendto``, whether the OS took
-  it; the simulation time it was produced at is its header's ``sim_time``.
-  Indexed by the sender's sequence number, so ``sent_at(s)`` (the round
-  trip of the applied echo) is one array read.
+  key), our monotonic clock right after the ``sendto`` (with the sender
+  process, ``saros_drake.hil.sender``: just before it, the send time the
+  datagram carries), whether the OS took it; the simulation time it was
+  produced at is its header's ``sim_time``. Indexed by the sender's
+  sequence number, so ``sent_at(s)`` (the round trip of the applied echo)
+  is one array read.
 * in (everything the receive socket delivered, in the order it was read):
   the bytes, the sender's address, our monotonic clock right after the
   read, the simulation time of the receiver update that consumed it, the
@@ -112,6 +114,12 @@ class LinkRecord:
         self.out_time[i] = clock
         self.out_ok[i] = ok
         self.n_out = i + 1
+
+    def failed(self, sequence: int) -> None:
+        """Chaser state ``sequence``, recorded before its send, was refused
+        by the OS (the sender process reports the outcome afterwards)."""
+        if 0 <= sequence < self.n_out:
+            self.out_ok[sequence] = False
 
     def sent_at(self, sequence: int) -> float:
         """Our clock right after the send of chaser state ``sequence`` (NaN

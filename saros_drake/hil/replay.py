@@ -308,7 +308,13 @@ def run_replay(prepared: PreparedReplay) -> ReplayResult:
             link.flags.flags = Status.DEADLINE_MISSED if skipped else Status(0)
             hil.publisher.ForcedPublish(publisher_context)
         if aborted:
-            link.flags.flags |= Status.ABORTING
+            # The last word, packed where the run's loop was when it decided
+            # to stop (with a sender process a cycle or two after the last
+            # one sent): the simulated time in its header.
+            last = float(record["out_sim"][-1]) if len(record["out_sim"]) else 0.0
+            if last > simulator.get_context().get_time():
+                simulator.AdvanceTo(last)
+            link.flags.flags = Status.ABORTING
             hil.publisher.ForcedPublish(publisher_context)
         if simulator.get_context().get_time() < final_time:
             simulator.AdvanceTo(final_time)

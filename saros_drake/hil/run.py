@@ -13,9 +13,10 @@ import yaml
 from saros_drake.config import SarosConfig, config_data
 from saros_drake.hil.diagram import HilLink, add_hil_saros
 from saros_drake.hil.publisher import COUNT_NAMES
-from saros_drake.hil.realtime import DeadlineMonitor, TimingSummary, run_paced
+from saros_drake.hil.realtime import DeadlineMonitor, TimingSummary, run_ahead, run_paced
 from saros_drake.hil.receiver import REJECTION_KINDS, ReceiverState, peer_text
 from saros_drake.hil.record import ACCEPTED, RECORD_FILE, LinkRecord
+from saros_drake.hil.sender import SIMULATION_PRIORITY, ProcessSender
 from saros_drake.hil.sockets import SendCounters
 from saros_drake.scenarios import (
     ScenarioDiagram,
@@ -169,16 +170,32 @@ def run_hil(
         hil_saros = scenario_diagram.saros
         root = simulator.get_context()
         publisher_context = hil_saros.publisher.GetMyContextFromRoot(root)
-        summary = run_paced(
-            simulator.AdvanceTo,
-            functools.partial(hil_saros.publisher.ForcedPublish, publisher_context),
-            run_duration,
-            monitor,
-            sent_at=lambda: link.sender.last_sent_at,
-            link_flags=link.flags,
-            stall=stall,
-            stop=stop,
-        )
+        publish = functools.partial(hil_saros.publisher.ForcedPublish, publisher_context)
+        if isinstance(link.sender, ProcessSender):
+            summary = run_ahead(
+                simulator.AdvanceTo,
+                publish,
+                run_duration,
+                monitor,
+                link.sender,
+                ahead=hil.compute_ahead,
+                link_flags=link.flags,
+                stall=stall,
+                stop=stop,
+                priority=SIMULATION_PRIORITY,
+            )
+        else:
+            summary = run_paced(
+                simulator.AdvanceTo,
+                publish,
+                run_duration,
+                monitor,
+                sent_at=lambda: link.sender.last_sent_at,
+                link_flags=link.flags,
+                stall=stall,
+                stop=stop,
+                priority=SIMULATION_PRIORITY,
+            )
         receiver = hil_saros.receiver.receiver_state(hil_saros.receiver.GetMyContextFromRoot(root))
         link.alerts.report(receiver.alerts)  # those of the last alert period
         captured["timing"] = summary

@@ -154,7 +154,8 @@ class UdpReceiver:
     run (``saros_drake.hil.replay.ReplaySocket``): every outside-world
     input of the receiver's update passes here. ``record`` (a
     :class:`LinkRecord`) keeps each datagram; datagrams are then read
-    straight into it.
+    straight into it. ``sync`` (no arguments) is called before a send time
+    is looked up (``ProcessSender.collect``).
     """
 
     #: Datagrams larger than this are truncated by the OS read and then
@@ -168,6 +169,7 @@ class UdpReceiver:
         sock: socket.socket | None = None,
         record: LinkRecord | None = None,
         clock=time.monotonic,
+        sync=None,
     ):
         if (address is None) == (sock is None):
             raise TypeError("UdpReceiver: give an address to bind or a socket, not both")
@@ -175,6 +177,7 @@ class UdpReceiver:
         self.address = self.socket.getsockname()
         self.record = record
         self._clock = clock
+        self._sync = sync
 
     def drain(self, sim_time: float, limit: int = 1024):
         """(wall, datagrams): the wall clock (µs since the epoch, read once)
@@ -211,7 +214,11 @@ class UdpReceiver:
 
     def sent_at(self, sequence: int) -> float:
         """Our clock right after chaser state ``sequence`` was sent (NaN
-        when unknown): the start of a round trip."""
+        when unknown): the start of a round trip. With a sender process,
+        its reports are taken in first (``sync``): it reports a send before
+        the datagram leaves, so an echo is never read before it."""
+        if self._sync is not None:
+            self._sync()
         return self.record.sent_at(sequence) if self.record is not None else math.nan
 
     def close(self) -> None:

@@ -579,6 +579,32 @@ def pack(message: ChaserState | TargetState) -> bytes:
     return body + _CRC.pack(zlib.crc32(body))
 
 
+def _offset(message_type: MessageType, name: str) -> int:
+    return next(f.offset for f in FIELDS[message_type] if f.name == name)
+
+
+_CHASER = MessageType.CHASER_STATE
+_SEQUENCE_AT = _offset(_CHASER, "sequence")
+_SEND_TIME_AT = _offset(_CHASER, "send_time")
+_STATUS_AT = _offset(_CHASER, "status")
+_CHASER_CRC_AT = _LAYOUTS[_CHASER].crc_offset
+_UINT32 = struct.Struct("<I")
+_FLOAT64 = struct.Struct("<d")
+
+
+def stamp_chaser_state(datagram: bytearray, sequence: int, send_time: float, status: int) -> None:
+    """Fills in, in place, what only the moment of sending knows about a
+    packed CHASER_STATE: its sequence number and send time, and ``status``
+    bits OR-ed into its status word (DEADLINE_MISSED when slots before it
+    were not sent); then its CRC. ``datagram`` comes from :func:`pack`."""
+    _UINT32.pack_into(datagram, _SEQUENCE_AT, sequence % SEQUENCE_MODULUS)
+    _FLOAT64.pack_into(datagram, _SEND_TIME_AT, send_time)
+    if status:
+        (word,) = _UINT32.unpack_from(datagram, _STATUS_AT)
+        _UINT32.pack_into(datagram, _STATUS_AT, word | (status & _STATUS_MASK))
+    _CRC.pack_into(datagram, _CHASER_CRC_AT, zlib.crc32(memoryview(datagram)[:_CHASER_CRC_AT]))
+
+
 # --------------------------------------------------------------------------
 # unpack
 

@@ -86,8 +86,10 @@ MOCK_CASES = [
     (["epos-mock", "--bogus"], "--bogus"),
 ]
 #: A bad option is found before the run's first datagram: the slowest case
-#: imports pydrake and loads the scenario.
-RETURN_WITHIN = 5.0  # s
+#: imports pydrake and loads the scenario (5.8 s once with both cores
+#: busy). A name lookup per send, the bug this guards against, would take
+#: minutes: the bound is loose on purpose.
+RETURN_WITHIN = 20.0  # s
 
 
 @pytest.mark.parametrize(

@@ -861,9 +861,12 @@ def test_run_mock_in_a_thread_with_a_target_script(tmp_path):
     assert stats.peer == stats.reply == address
     messages = [m for _, m, _ in _decode(received)]
     assert len(messages) == stats.datagrams_sent == stats.target_states >= 50
-    for m in messages:  # p_FT.x = t/0.2 up to 1, at the tick time t (sent just after it)
+    # p_FT.x = t/0.2 up to 1, at the tick time t, sent just after it: one
+    # tick (5 ms) after it on a quiet machine, but a thread of a busy one
+    # waits longer (10 ms seen with both cores busy): 0.1 s allowed.
+    for m in messages:
         t = m.send_time - stats.start_time
-        assert min(1.0, (t - 0.005) / 0.2) - 1e-9 <= m.p_FT[0] <= min(1.0, t / 0.2) + 1e-9
+        assert min(1.0, (t - 0.1) / 0.2) - 1e-9 <= m.p_FT[0] <= min(1.0, t / 0.2) + 1e-9
         assert m.p_FT[1] == 0.0 and m.p_FT[2] == 1.0
         assert m.chaser_pose_valid and np.array_equal(m.measured_p_FS, P0)
     assert messages[-1].p_FT[0] == 1.0
