@@ -26,6 +26,7 @@ EXPECTED = {
     "02_test_plan.ipynb",
     "03_hil_loopback.ipynb",
     "04_gnc_study.ipynb",
+    "05_design_study.ipynb",
 }
 KERNEL_NAME = "saros-notebook-test"
 CELL_TIMEOUT = 120  # s, per cell
