@@ -33,6 +33,7 @@ from saros_drake.kinematics import (
     one_line,
     short_repr,
 )
+from saros_drake.metrics import METRICS as _METRIC_TABLE
 
 
 class ConfigError(ValueError):
@@ -377,19 +378,7 @@ FEEDFORWARD_SAMPLINGS = ("impulse", "start")
 
 #: What each ``Criterion.metric`` measures over the window's samples x(t)
 #: (the signal less its reference, if set) of the chosen components.
-METRIC_MEANINGS = {
-    "max_abs": "max |x|",
-    "final_abs": "max |x| at the last sample of the window",
-    "max_change": "max |x(t) - x(start)|",
-    "final_change": "max |x(end) - x(start)|",
-    "max_norm": "max over the window of the Euclidean norm over components",
-    "final_norm": "the Euclidean norm over components at the window's end",
-    "max_norm_change": "max ‖x(t) - x(start)‖",
-    "overshoot": (
-        "with a reference (not subtracted then): the largest fraction by which a component "
-        "passes the reference's final value, relative to its step from the window's first sample"
-    ),
-}
+METRIC_MEANINGS = {name: metric.meaning for name, metric in _METRIC_TABLE.items()}
 #: The values of ``Criterion.metric``.
 METRICS = tuple(METRIC_MEANINGS)
 

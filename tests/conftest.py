@@ -28,6 +28,11 @@ TIERS = {
         "test_interrupts.py",
         "hil/test_bad_input.py",
         "test_show_and_set.py",
+        "test_bad_input_cli.py",
+        "study/test_study_local.py",
+        "study/test_study_dask.py",
+        "study/test_study_optimize.py",
+        "study/test_study_bad_input.py",
     ),
 }
 _TESTS = Path(__file__).resolve().parent

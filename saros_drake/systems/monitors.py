@@ -253,6 +253,8 @@ class ChaserMonitor(LeafSystem):
         f_S = -(R_SJc @ f_Jc[:, :, None])[:, :, 0]
         tau_Jc_S = -(R_SJc @ tau_Jc[:, :, None])[:, :, 0]
         p_SJc_S = (R_SW @ (X_WL0[:, :, 3] - p_WS)[:, :, None])[:, :, 0] + R_SL0 @ self._p_L0Jc
+        # About the satellite's CoM (its body origin unless a study moved it).
+        p_SJc_S = p_SJc_S - model.p_BBcm_h[self._satellite_row, :3, 0]
         tau_S = tau_Jc_S + np.cross(p_SJc_S, f_S)
 
         # Ensemble CoM in W and inertia about it in S (Eq. 2.15 per body):
