@@ -12,12 +12,13 @@ shell reports it), the run's files written up to where it stopped.
 import argparse
 import contextlib
 import functools
-import math
 import os
 import signal
 import sys
 import time
 from pathlib import Path
+
+from saros_drake import cli_args
 
 EXIT_OK = 0
 EXIT_CRITERIA_FAILED = 1
@@ -36,11 +37,8 @@ EXIT_CODES = (
 DEFAULT_SCENARIO = "simulation5"
 
 
-class _Parser(argparse.ArgumentParser):
-    """argparse with a one-line error message (exit code 2 as usual)."""
-
-    def error(self, message):
-        self.exit(EXIT_BAD_INPUT, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+#: argparse with one-line errors naming the option and the value, exit code 2.
+_Parser = cli_args.Parser
 
 
 class ProgressBar:
@@ -157,23 +155,19 @@ def _exit_code(result, interruption: Interruption | None = None) -> int:
     return EXIT_OK if result.passed else EXIT_CRITERIA_FAILED
 
 
-def _duration(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be a number of seconds, got {text!r}") from None
-    if not (math.isfinite(value) and value > 0.0):
-        raise argparse.ArgumentTypeError(f"must be a finite number > 0 s, got {text!r}")
-    return value
+_duration = cli_args.duration
+#: The slowest pacing --realtime-rate takes (0 aside): slower, a 320 s scenario
+#: would take more than 3 days of wall time.
+MIN_REALTIME_RATE = 1e-3
 
 
 def _realtime_rate(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be a number, got {text!r}") from None
-    if not (math.isfinite(value) and value >= 0.0):
-        raise argparse.ArgumentTypeError(f"must be a finite number >= 0, got {text!r}")
+    value = cli_args.number(0.0)(text)
+    if 0.0 < value < MIN_REALTIME_RATE:
+        raise argparse.ArgumentTypeError(
+            f"must be 0 (as fast as possible) or at least {MIN_REALTIME_RATE:g}, "
+            f"got {cli_args.shown(text)}"
+        )
     return value
 
 
@@ -199,6 +193,22 @@ def _figure_dpi(text: str) -> float:
         return checked_dpi(value)
     except ValueError as error:
         raise argparse.ArgumentTypeError(str(error)) from None
+
+
+def _key_file(text: str) -> str:
+    """A shared secret's file, read and checked as saros hil and the emulator do."""
+    from saros_drake.hil.auth import load_key
+
+    cli_args.existing_file(text)
+    try:
+        load_key(text)
+    except ValueError as error:
+        raise argparse.ArgumentTypeError(str(error)) from None
+    return text
+
+
+#: Most runs per scenario of saros bench (each one a whole scenario).
+MAX_REPEATS = 1000
 
 
 def _print_judgement(result) -> None:
@@ -503,6 +513,13 @@ def _bench(args) -> int:
         from saros_drake.bench import soak_hil
 
         return EXIT_ABORTED if soak_hil(args.soak)["aborted"] else EXIT_OK
+    if args.prediction and args.scenarios != ["hil"]:
+        print(
+            "saros bench: error: --prediction: only with 'saros bench hil', got scenarios "
+            f"{cli_args.shown(' '.join(args.scenarios))}",
+            file=sys.stderr,
+        )
+        return EXIT_BAD_INPUT
     if args.scenarios == ["hil"] and args.prediction:
         from saros_drake.hil.prediction import bench_prediction
 
@@ -552,11 +569,13 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument(
         "scenario",
         nargs="?",
+        type=cli_args.name_or_path,
         default=DEFAULT_SCENARIO,
         help=f"shipped scenario name or path to a scenario YAML (default: {DEFAULT_SCENARIO})",
     )
     run.add_argument(
         "--out",
+        type=cli_args.out_dir,
         metavar="DIR",
         help="output directory, a new one (default: runs/<scenario>-<timestamp>/)",
     )
@@ -574,7 +593,7 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--no-replay", action="store_true", help="do not write replay.html")
     run.add_argument(
         "--duration",
-        type=float,
+        type=_duration,
         metavar="S",
         help="end after S simulated seconds (events and criteria beyond are dropped)",
     )
@@ -590,7 +609,9 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument(
         "--format",
         type=_figure_formats,
-        default="png",
+        # A tuple, not "png": argparse would pass a text default through the
+        # type, importing matplotlib for every command line.
+        default=("png",),
         metavar="FORMATS",
         help="the figures' file formats, comma-separated, of png, svg, pdf (default: png)",
     )
@@ -677,15 +698,24 @@ def build_parser() -> argparse.ArgumentParser:
         "1e-9) or a criterion failed, 2 bad input (no record, a signed run without its key), "
         "3 the replayed run aborted.",
     )
-    replay.add_argument("run_dir", metavar="RUN_DIR", help="the folder of a saros hil run")
+    replay.add_argument(
+        "run_dir",
+        type=cli_args.a_path,
+        metavar="RUN_DIR",
+        help="the folder of a saros hil run",
+    )
     replay.add_argument(
         "--out",
+        type=cli_args.out_dir,
         metavar="DIR",
         help="output directory, a new one (default: RUN_DIR-replay-<timestamp>/ next to it)",
     )
     replay.add_argument("--force", action="store_true", help=_FORCE_HELP)
     replay.add_argument(
-        "--key-file", metavar="FILE", help="the shared secret of a signed run (default: its own)"
+        "--key-file",
+        type=_key_file,
+        metavar="FILE",
+        help="the shared secret of a signed run (default: its own)",
     )
     replay.add_argument("--no-replay", action="store_true", help="do not write replay.html")
     replay.set_defaults(handler=_replay)
@@ -709,13 +739,23 @@ def build_parser() -> argparse.ArgumentParser:
             "docs/scenario-schema.md."
         ),
     )
-    show.add_argument("scenario", help="shipped scenario name or path to a scenario YAML")
+    show.add_argument(
+        "scenario",
+        type=cli_args.name_or_path,
+        help="shipped scenario name or path to a scenario YAML",
+    )
     show.set_defaults(handler=_show)
 
     model = commands.add_parser(
         "model", help="print the chaser's mass properties and draw it at theta = 0"
     )
-    model.add_argument("--out", default="runs", metavar="DIR", help="directory for chaser.png")
+    model.add_argument(
+        "--out",
+        type=cli_args.out_dir,
+        default="runs",
+        metavar="DIR",
+        help="directory for chaser.png",
+    )
     model.set_defaults(handler=_model)
 
     bench = commands.add_parser(
@@ -724,6 +764,7 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument(
         "scenarios",
         nargs="*",
+        type=cli_args.name_or_path,
         help="scenario names (default: all shipped), or 'hil' for the real-time benchmark",
     )
     bench.add_argument(
@@ -735,10 +776,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     bench.add_argument(
         "--repeats",
-        type=int,
+        # At most MAX_REPEATS here; >= 1 is bench_scenarios' own check.
+        type=cli_args.whole_number(None, MAX_REPEATS),
         default=3,
         metavar="N",
-        help="runs per scenario; the speed is that of the fastest (default 3)",
+        help=f"runs per scenario, at most {MAX_REPEATS}; the speed is that of the fastest "
+        "(default 3)",
     )
     bench.add_argument(
         "--no-profile", action="store_true", help="skip the per-system time breakdown"
@@ -786,8 +829,10 @@ def main(argv: list[str] | None = None) -> int:
     if unknown:  # said by the command's name, as its own errors are
         parser.exit(
             EXIT_BAD_INPUT,
-            f"saros {args.command}: error: unrecognized arguments: {' '.join(unknown)} "
-            f"(see saros {args.command} --help)\n",
+            cli_args.one_line(
+                f"saros {args.command}: error: unrecognized arguments: {' '.join(unknown)}"
+            )
+            + f" (see saros {args.command} --help)\n",
         )
     try:
         return args.handler(args)

@@ -182,6 +182,7 @@ from pathlib import Path
 
 import numpy as np
 
+from saros_drake import cli_args
 from saros_drake.hil.auth import Signer, fresh, load_key, verify, wall_stamp
 from saros_drake.hil.wire import (
     REJECTION_KINDS,
@@ -1028,11 +1029,14 @@ def run_mock(
 # Command line
 
 
-class _Parser(argparse.ArgumentParser):
-    """argparse with a one-line error message (exit code 2 as usual)."""
-
-    def error(self, message):
-        self.exit(EXIT_BAD_INPUT, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+#: argparse with one-line errors naming the option and the value, exit code 2.
+_Parser = cli_args.Parser
+#: Longest --latency and --delay SECONDS (s): a datagram held longer is no
+#: loop's, and every chaser state of the while stays queued in memory.
+MAX_HOLD = 10.0
+#: Largest |coordinate| of --target and of where --move takes it (m): no
+#: facility is larger, and a target state must stay finite on the wire.
+MAX_TARGET = 1000.0
 
 
 def _address(text: str) -> Address:
@@ -1060,26 +1064,9 @@ def _reply_address(text: str) -> Address:
     return address
 
 
-def _number(text: str, *, minimum: float, strict: bool) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be a number, got {text!r}") from None
-    ok = math.isfinite(value) and (value > minimum if strict else value >= minimum)
-    if not ok:
-        relation = ">" if strict else ">="
-        raise argparse.ArgumentTypeError(
-            f"must be a finite number {relation} {minimum:g}, got {text!r}"
-        )
-    return value
-
-
-def _positive(text: str) -> float:
-    return _number(text, minimum=0.0, strict=True)
-
-
-def _non_negative(text: str) -> float:
-    return _number(text, minimum=0.0, strict=False)
+_positive = cli_args.number(0.0, strict=True)
+_non_negative = cli_args.number(0.0)
+_hold = cli_args.number(0.0, maximum=MAX_HOLD, unit="s")
 
 
 def _rate(text: str) -> float:
@@ -1103,7 +1090,13 @@ def _delay(text: str) -> tuple[int, float]:
     every, sep, seconds = text.partition(":")
     if not sep:
         raise argparse.ArgumentTypeError(f"expected N:SECONDS, got {text!r}")
-    return _every(every), _non_negative(seconds)
+    try:
+        n = _every(every)
+        seconds = _hold(seconds)
+    except argparse.ArgumentTypeError as error:
+        part = "" if str(error).startswith("N ") else "SECONDS "
+        raise argparse.ArgumentTypeError(f"{cli_args.shown(text)}: {part}{error}") from None
+    return n, seconds
 
 
 def _move(text: str) -> tuple[float, tuple[float, float, float], float]:
@@ -1135,7 +1128,18 @@ def _point(text: str) -> tuple[float, float, float]:
     except ValueError:
         values = ()
     if len(values) != 3 or not all(math.isfinite(v) for v in values):
-        raise argparse.ArgumentTypeError(f"expected X,Y,Z (3 finite numbers, m), got {text!r}")
+        raise argparse.ArgumentTypeError(
+            f"expected X,Y,Z (3 finite numbers, m), got {cli_args.shown(text)}"
+        )
+    return values
+
+
+def _target(text: str) -> tuple[float, float, float]:
+    values = _point(text)
+    if not all(abs(v) <= MAX_TARGET for v in values):
+        raise argparse.ArgumentTypeError(
+            f"expected X,Y,Z within +-{MAX_TARGET:g} m, got {cli_args.shown(text)}"
+        )
     return values
 
 
@@ -1172,7 +1176,7 @@ def build_parser() -> argparse.ArgumentParser:
     target = parser.add_argument_group("target").add_mutually_exclusive_group()
     target.add_argument(
         "--target",
-        type=_point,
+        type=_target,
         default=_default_target(),
         metavar="X,Y,Z",
         help="fixed target point p_FT in m (default 1.8,0,1.5)",
@@ -1214,10 +1218,11 @@ def build_parser() -> argparse.ArgumentParser:
     )
     robot.add_argument(
         "--latency",
-        type=_non_negative,
+        type=_hold,
         default=MockOptions.latency,
         metavar="S",
-        help="delay before the robot tracks a received pose (default %(default)g s)",
+        help="delay before the robot tracks a received pose, at most "
+        f"{MAX_HOLD:g} s (default %(default)g s)",
     )
     run = parser.add_argument_group("run")
     run.add_argument(
@@ -1254,7 +1259,10 @@ def build_parser() -> argparse.ArgumentParser:
         "--reorder", type=_every, default=0, metavar="N", help="swap every Nth with the next one"
     )
     faults.add_argument(
-        "--delay", type=_delay, metavar="N:SECONDS", help="hold every Nth back for SECONDS"
+        "--delay",
+        type=_delay,
+        metavar="N:SECONDS",
+        help=f"hold every Nth back for SECONDS (at most {MAX_HOLD:g})",
     )
     faults.add_argument(
         "--corrupt",
@@ -1312,6 +1320,15 @@ def options_from_args(args: argparse.Namespace) -> MockOptions:
         move=args.move,
     )
     options.validate()
+    if options.move is not None:
+        after, velocity, duration = options.move
+        with np.errstate(over="ignore"):
+            end = np.asarray(options.target) + duration * np.asarray(velocity)
+        if not np.all(np.abs(end) <= MAX_TARGET):  # an overflow to inf too
+            raise ValueError(
+                f"--move: takes the target to {_format_vector(end)} m, beyond +-{MAX_TARGET:g} m "
+                f"(--target {_format_vector(options.target)}, for {duration:g} s)"
+            )
     return options
 
 
