@@ -502,17 +502,6 @@ def _bench(args) -> int:
     from saros_drake.bench import bench_scenarios
     from saros_drake.config import ConfigError
 
-    if args.soak is not None and args.scenarios != ["hil"]:
-        print(
-            "saros bench: error: --soak: only with 'saros bench hil', got scenarios "
-            f"{' '.join(args.scenarios)!r}",
-            file=sys.stderr,
-        )
-        return EXIT_BAD_INPUT
-    if args.scenarios == ["hil"] and args.soak is not None:
-        from saros_drake.bench import soak_hil
-
-        return EXIT_ABORTED if soak_hil(args.soak)["aborted"] else EXIT_OK
     if args.prediction and args.scenarios != ["hil"]:
         print(
             "saros bench: error: --prediction: only with 'saros bench hil', got scenarios "
@@ -525,6 +514,21 @@ def _bench(args) -> int:
 
         bench_prediction()
         return EXIT_OK
+    if args.scenarios == ["study"]:
+        from saros_drake.study.bench import bench_study
+
+        return bench_study(args.runs)
+    if args.soak is not None and args.scenarios != ["hil"]:
+        print(
+            "saros bench: error: --soak: only with 'saros bench hil', got scenarios "
+            f"{' '.join(args.scenarios)!r}",
+            file=sys.stderr,
+        )
+        return EXIT_BAD_INPUT
+    if args.scenarios == ["hil"] and args.soak is not None:
+        from saros_drake.bench import soak_hil
+
+        return EXIT_ABORTED if soak_hil(args.soak)["aborted"] else EXIT_OK
     if args.scenarios == ["hil"]:
         from saros_drake.bench import bench_hil
 
@@ -801,7 +805,18 @@ def build_parser() -> argparse.ArgumentParser:
         help="with 'hil': one saros hil run of Test 6 lasting S s (e.g. 600) against saros "
         "epos-mock with stress-ng --cpu 1 running; exit 3 if it aborted",
     )
+    bench.add_argument(
+        "--runs",
+        type=cli_args.whole_number(4, 1_000_000),
+        default=2000,
+        metavar="N",
+        help="with 'study': the Monte Carlo's runs (default 2000, as its target says)",
+    )
     bench.set_defaults(handler=_bench)
+
+    from saros_drake.study.cli import add_parsers as add_study_parsers
+
+    add_study_parsers(commands, _FORCE_HELP)
     return parser
 
 
@@ -817,6 +832,8 @@ def main(argv: list[str] | None = None) -> int:
         "show",
         "model",
         "bench",
+        "study",
+        "show-study",
         "-h",
         "--help",
     }:

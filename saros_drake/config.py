@@ -172,7 +172,7 @@ class PlantConfig:
     #: Integrator accuracy (relative) for error-controlled schemes. 3e-6
     #: keeps every shipped run's momentum balance within 3e-7 of its
     #: momentum and the CoM within 3e-7 m (1e-5: 8.6e-7 and 8.2e-7 m, for
-    #: 0.93 times the time; 1e-6: 1e-7, 1.2 times the time).
+    #: 0.93 times the time; 1e-6: 1e-7, 1.2 times the time). At least 1e-12.
     accuracy: float = 3e-6
 
 
@@ -373,6 +373,8 @@ class SarosConfig:
     hil: HilConfig = field(default_factory=HilConfig)
 
 
+#: The finest ``PlantConfig.accuracy`` (relative): finer is rounding.
+MIN_ACCURACY = 1e-12
 #: Values of ``AttitudeControlConfig.feedforward_sampling``.
 FEEDFORWARD_SAMPLINGS = ("impulse", "start")
 
@@ -904,8 +906,12 @@ def validate_config(config: SarosConfig, source: str = "config") -> SarosConfig:
             f"not one of Drake's: {', '.join(INTEGRATION_SCHEMES)}"
         )
     _period(plant.max_step_size, "plant.max_step_size", source)
-    if not 0.0 < plant.accuracy < 1.0:
-        raise ConfigError(f"{source}: plant.accuracy must be in (0, 1), got {plant.accuracy!r}")
+    # Below 1e-12 the error control asks for steps near rounding (0.5 s of
+    # test1 took 2.3-9.6 s at 1e-308): a run that never ends, not a finer one.
+    if not MIN_ACCURACY <= plant.accuracy < 1.0:
+        raise ConfigError(
+            f"{source}: plant.accuracy must be in [{MIN_ACCURACY:g}, 1), got {plant.accuracy!r}"
+        )
 
     attitude = config.attitude_control
     _period(attitude.period, "attitude_control.period", source)

@@ -611,6 +611,7 @@ PHYSICAL_CASES = {
     "plant.accuracy zero": ("plant.accuracy", 0.0),
     "plant.accuracy one": ("plant.accuracy", 1.0),
     "plant.accuracy negative": ("plant.accuracy", -1e-5),
+    "plant.accuracy below rounding": ("plant.accuracy", 1e-308),
     "attitude_control.period zero": ("attitude_control.period", 0.0),
     "attitude_control.period 1e-7": ("attitude_control.period", 1e-7),
     "attitude_control.kp negative": (

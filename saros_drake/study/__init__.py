@@ -8,27 +8,39 @@ The modules, one job each: ``spec`` (the study file), ``dispersions`` (the
 seeded draws and what they do to the plant), ``objectives`` (numbers from a
 run's log), ``worker`` (one run, its row), ``engines`` (where runs run),
 ``store`` (the table on disk), ``optimize`` (NSGA-II), ``report`` (Pareto
-set, pareto.png, study.md), ``run`` (a study from start to end).
+set, pareto.png, study.md), ``run`` (a study from start to end), ``cli``
+(the commands), ``bench`` (``saros bench study``).
+
+The names below are imported when first used: ``saros`` builds its command
+line from ``study.cli`` without importing Drake.
 """
 
+import importlib
 from pathlib import Path
-
-from saros_drake.study.engines import DaskCluster, LocalPool
-from saros_drake.study.run import StudyResult, run_once, run_study, study_case
-from saros_drake.study.spec import StudySpec, load_study, study_from_data
 
 #: The example ``saros show-study`` prints.
 EXAMPLE_STUDY = Path(__file__).resolve().parent / "example.yaml"
 
-__all__ = [
-    "EXAMPLE_STUDY",
-    "DaskCluster",
-    "LocalPool",
-    "StudyResult",
-    "StudySpec",
-    "load_study",
-    "run_once",
-    "run_study",
-    "study_case",
-    "study_from_data",
-]
+_WHERE = {
+    "DaskCluster": "engines",
+    "LocalPool": "engines",
+    "StudyResult": "run",
+    "run_once": "run",
+    "run_study": "run",
+    "study_case": "run",
+    "StudySpec": "spec",
+    "load_study": "spec",
+    "study_from_data": "spec",
+}
+
+__all__ = ["EXAMPLE_STUDY", *_WHERE]
+
+
+def __getattr__(name: str):
+    if name in _WHERE:
+        return getattr(importlib.import_module(f"saros_drake.study.{_WHERE[name]}"), name)
+    raise AttributeError(f"module 'saros_drake.study' has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted(__all__)

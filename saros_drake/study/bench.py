@@ -53,9 +53,6 @@ def _measure(runs: int, workers: int):
 
 
 def bench_study(runs: int = 2000, stream=sys.stdout) -> int:
-    if not isinstance(runs, int) or runs < 4:
-        print(f"saros bench: error: --runs: at least 4 runs, got {runs!r}", file=sys.stderr)
-        return 2
     cores = os.cpu_count() or 1
     single = max(4, runs // (4 * cores))
     print(

@@ -1,32 +1,13 @@
 """``saros study``, ``saros show-study`` and ``saros bench study``: their
 options and what they print (saros_drake.cli registers them)."""
 
-import argparse
 import signal
 import sys
 from pathlib import Path
 
+from saros_drake import cli_args
+
 EXIT_OK, EXIT_BAD_INPUT = 0, 2
-
-
-def _workers(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"a whole number >= 1, got {text!r}") from None
-    if not 1 <= value <= 1024:
-        raise argparse.ArgumentTypeError(f"a whole number from 1 to 1024, got {text!r}")
-    return value
-
-
-def _run_id(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"a run id (a whole number >= 0), got {text!r}") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"a run id (a whole number >= 0), got {text!r}")
-    return value
 
 
 def add_parsers(commands, force_help: str) -> None:
@@ -49,7 +30,7 @@ def add_parsers(commands, force_help: str) -> None:
     engines = study.add_mutually_exclusive_group()
     engines.add_argument(
         "--workers",
-        type=_workers,
+        type=cli_args.whole_number(1, 1024),
         metavar="N",
         help="worker processes on this machine (default: the number of cores)",
     )
@@ -61,7 +42,7 @@ def add_parsers(commands, force_help: str) -> None:
     study.add_argument("--force", action="store_true", help=force_help)
     study.add_argument(
         "--rerun",
-        type=_run_id,
+        type=cli_args.whole_number(0),
         metavar="ID",
         help="run one run of the study again, here, with every output of saros run "
         "(figures, protocol, log) into DIR/run-ID",

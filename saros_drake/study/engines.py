@@ -94,7 +94,10 @@ class _Worker:
     def use(self, spec: StudySpec) -> None:
         """Makes ``spec`` the study the worker's cases belong to."""
         if self.spec is not spec:
-            self.sender.send(("spec", spec))
+            try:
+                self.sender.send(("spec", spec))
+            except OSError:  # it died already: its first case finds out
+                pass
             self.spec = spec
 
     def send(self, case: dict) -> None:

@@ -131,6 +131,15 @@ def test_bad_study_option(tmp_path, options, words):
         assert word in error_lines[0], error_lines[0]
 
 
+@pytest.mark.parametrize("value", ["0", "-1", "x", "1e9", ""])
+def test_bench_study_runs_is_checked(value):
+    done = subprocess.run(
+        [str(SAROS), "bench", "study", "--runs", value], capture_output=True, text=True, timeout=60
+    )
+    assert done.returncode == 2, done.stderr
+    assert done.stderr.count("\n") == 1 and "--runs" in done.stderr, done.stderr
+
+
 def test_an_out_folder_of_another_study_is_refused(tmp_path):
     path = tmp_path / "study.yaml"
     path.write_text(yaml.safe_dump({**GOOD, "runs": 1}, sort_keys=False))
