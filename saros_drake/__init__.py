@@ -20,7 +20,6 @@ _EXPORTS = {
     "InitialState": "saros_drake.config",
     "JointServoConfig": "saros_drake.config",
     "JointTrajectoryConfig": "saros_drake.config",
-    "PlantConfig": "saros_drake.config",
     "SarosConfig": "saros_drake.config",
     "ScenarioConfig": "saros_drake.config",
     "TargetConfig": "saros_drake.config",

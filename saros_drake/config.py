@@ -4,6 +4,12 @@ Every field carries its unit. Lists are per axis (x, y, z of S) or per joint
 (joint1, joint2, joint3). Builders read a config and never write into it.
 Load with :func:`load_config` (a scenario file) or build one in code.
 
+The integrator and the plant are Drake's own config structs (``simulator``:
+SimulatorConfig, ``plant``: MultibodyPlantConfig), as Drake's
+``examples/hardware_sim`` holds them; a file sets the keys listed in
+:data:`DRAKE_SECTIONS`. An angle field (:func:`angle_fields`) reads a list
+in rad or the same list in degrees as ``{deg: [10, -5, 15]}``.
+
 Periods are chosen exact in binary (1/8 s rather than 0.1 s) so that the
 event schedules of the controllers and the logger never drift apart.
 """
@@ -24,7 +30,8 @@ from pathlib import Path
 import numpy as np
 import yaml
 from pydrake.common.yaml import yaml_load_typed
-from pydrake.systems.analysis import GetIntegrationSchemes
+from pydrake.multibody.plant import MultibodyPlantConfig
+from pydrake.systems.analysis import GetIntegrationSchemes, SimulatorConfig
 
 from saros_drake.kinematics import (
     ArgumentTypeError,
@@ -34,6 +41,10 @@ from saros_drake.kinematics import (
     short_repr,
 )
 from saros_drake.metrics import METRICS as _METRIC_TABLE
+
+#: ``dataclasses.field`` metadata of an angle field: a list of angles (rad)
+#: that a file may also give in degrees, ``{deg: [...]}``.
+ANGLE = types.MappingProxyType({"unit": "rad"})
 
 
 class ConfigError(ValueError):
@@ -51,23 +62,8 @@ class AttitudeControlConfig:
 
     The error is the rotation vector from the measured attitude S to the
     commanded one C, expressed in S; the derivative term acts on the measured
-    angular velocity w_WS_S (no derivative kick on command steps).
-
-    Defaults, tuned on the full chaser (ensemble ≈ 470/520/390 kg·m²): kp 45
-    and kd 280 put a well-damped pair of poles near 0.3 rad/s; ki is kept at
-    0.1 because with integral action the time integral of the error over a
-    step response is zero, so the area the PD part builds up comes back as
-    overshoot through a slow pole: ki = 1 gives 11 % overshoot and 92 s
-    settling, ki = 0.1 gives 1.4 % and 16 s (2 % band) for a 10° step, peak
-    torque 7.9 N·m (0.05 % and 17 s with the band below). With the
-    integral confined to errors within ``integral_band`` (0.5°) the
-    10/-5/15° maneuver overshoots 0.4 % and, reached while the arm moves,
-    ends within 1e-4 rad of its command 60 s later (without the band the
-    integral wound up during the reach leaves 3e-3 rad for minutes).
-
-    The 8 Hz sample rate is an AOCS rate of flight computers (typically
-    1-10 Hz): the loop's bandwidth (≈ 0.3 rad/s) is 170 times below the
-    sampling rate, and the torque hold delays it by T/2 = 62.5 ms.
+    angular velocity w_WS_S (no derivative kick on command steps). How the
+    defaults were tuned: BUILD_NOTES.md, "Controller tuning".
     """
 
     #: Sample period of the controller (s).
@@ -84,7 +80,9 @@ class AttitudeControlConfig:
     integral_limit: list[float] = field(default_factory=lambda: [2.0, 2.0, 2.0])
     #: The integral only accumulates on axes whose error is within this band
     #: (rad): it trims what is left near the command, not the maneuver.
-    integral_band: list[float] = field(default_factory=lambda: [0.0087, 0.0087, 0.0087])
+    integral_band: list[float] = field(
+        default_factory=lambda: [0.0087, 0.0087, 0.0087], metadata=ANGLE
+    )
     #: Cooperative control: add the arm's predicted reaction torque (from the
     #: chaser model and the planned joint trajectory) before the saturation,
     #: so that the actuator cancels the disturbance as it happens.
@@ -121,9 +119,13 @@ class JointTrajectoryConfig:
     #: Per-joint jerk limit (rad/s³).
     max_jerk: list[float] = field(default_factory=lambda: [0.1, 0.1, 0.1])
     #: Lower joint position limits (rad).
-    min_position: list[float] = field(default_factory=lambda: [-math.pi, -math.pi / 6.0, 0.0])
+    min_position: list[float] = field(
+        default_factory=lambda: [-math.pi, -math.pi / 6.0, 0.0], metadata=ANGLE
+    )
     #: Upper joint position limits (rad).
-    max_position: list[float] = field(default_factory=lambda: [math.pi, math.pi, math.pi])
+    max_position: list[float] = field(
+        default_factory=lambda: [math.pi, math.pi, math.pi], metadata=ANGLE
+    )
     #: Recompute p_AT from the current satellite pose every period (Eq.
     #: 2.39-2.41, the report's dynamic correction). False freezes p_AT at the
     #: moment the robot is switched on.
@@ -133,17 +135,9 @@ class JointTrajectoryConfig:
 @dataclass
 class JointServoConfig:
     """The joint servo: a continuous PID per joint (Drake's C++ PidController)
-    tracking the desired joint state, its torque clipped to ``torque_limit``."""
-
-    # The gains follow the inertia each joint drives on the *free-floating*
-    # chaser, 1/(M⁻¹)_jj: 44.6, 11.1 and 1.46 kg·m² with the arm stretched.
-    # The fixed-base values (60, 53, 6.7) overstate the last two joints,
-    # because the satellite and the other links give way, so the former
-    # kd = 30 on the elbow put a pole at -36 s⁻¹ there (-25 s⁻¹ now) that
-    # the error-controlled integrator had to follow (1.2-1.3 times the
-    # steps). kp holds the arm within 0.3° while the satellite slews (Test
-    # 2: 4.0 mrad at most), kd gives the coupled closed loop ζ ≥ 0.73 over
-    # the whole joint range, ki = kp / 10 removes the last offset.
+    tracking the desired joint state, its torque clipped to ``torque_limit``.
+    How the default gains were chosen: BUILD_NOTES.md, "Controller tuning".
+    """
 
     #: Proportional gain per joint (N·m/rad).
     kp: list[float] = field(default_factory=lambda: [180.0, 100.0, 20.0])
@@ -158,22 +152,146 @@ class JointServoConfig:
     feedforward: bool = True
 
 
-@dataclass
-class PlantConfig:
-    """The MultibodyPlant and its integration."""
+class SimulatorKeys:
+    """The integrator: Drake's SimulatorConfig, applied with ApplySimulatorConfig.
 
-    #: 0 for a continuous-time plant (error-controlled integration); > 0 for
-    #: a discrete plant with this step (s).
-    time_step: float = 0.0
-    #: Integration scheme for a continuous plant (Drake SimulatorConfig name).
-    integration_scheme: str = "runge_kutta3"
+    A scenario sets the keys below (this class documents them: pydrake's
+    struct carries no field docs); Drake's other fields keep their defaults,
+    ``start_time`` 0 (a scenario's times start there). Why these defaults:
+    BUILD_NOTES.md, "The diagram: choices and why".
+    """
+
+    #: Integration scheme: one of Drake's names (GetIntegrationSchemes()).
+    integration_scheme: str
     #: Largest integrator step (s); the controllers' periods bound it anyway.
-    max_step_size: float = 1.0 / 8.0
-    #: Integrator accuracy (relative) for error-controlled schemes. 3e-6
-    #: keeps every shipped run's momentum balance within 3e-7 of its
-    #: momentum and the CoM within 3e-7 m (1e-5: 8.6e-7 and 8.2e-7 m, for
-    #: 0.93 times the time; 1e-6: 1e-7, 1.2 times the time). At least 1e-12.
-    accuracy: float = 3e-6
+    max_step_size: float
+    #: Integrator accuracy (relative) for error-controlled schemes; at least
+    #: 1e-12 (finer is rounding: a run that never ends), below 1.
+    accuracy: float
+    #: Error-controlled steps (true) or fixed steps of max_step_size (false).
+    use_error_control: bool
+    #: Pace the run at this many simulated seconds per wall second; 0: as
+    #: fast as possible (``saros run --realtime-rate`` sets it for one run).
+    target_realtime_rate: float
+
+
+class PlantKeys:
+    """The MultibodyPlant: Drake's MultibodyPlantConfig.
+
+    A scenario sets the key below. The chaser and the target have no
+    collision geometry, so Drake's contact fields would change nothing and
+    are not keys of a scenario.
+    """
+
+    #: 0 for a continuous-time plant (integrated by ``simulator``); > 0 for
+    #: a discrete plant with this step (s), at least 1e-5.
+    time_step: float
+
+
+#: Drake's config structs a scenario holds, each with the class that lists
+#: (and documents) the keys a scenario may set; the others keep Drake's
+#: defaults.
+DRAKE_SECTIONS = types.MappingProxyType(
+    {SimulatorConfig: SimulatorKeys, MultibodyPlantConfig: PlantKeys}
+)
+
+#: Keys a scenario once had and where they are now (old path -> new path).
+MOVED_KEYS = types.MappingProxyType(
+    {
+        "plant.integration_scheme": "simulator.integration_scheme",
+        "plant.max_step_size": "simulator.max_step_size",
+        "plant.accuracy": "simulator.accuracy",
+    }
+)
+
+
+def _default_simulator() -> SimulatorConfig:
+    # Why 3e-6 and runge_kutta3: BUILD_NOTES.md, "The diagram: choices and why".
+    return SimulatorConfig(
+        integration_scheme="runge_kutta3",
+        max_step_size=1.0 / 8.0,
+        accuracy=3e-6,
+        use_error_control=True,
+        target_realtime_rate=0.0,
+    )
+
+
+def _default_plant() -> MultibodyPlantConfig:
+    return MultibodyPlantConfig(time_step=0.0)
+
+
+def section_fields(schema) -> dict[str, type] | None:
+    """A section's keys and their types, in file order: a dataclass's fields,
+    or the keys of a Drake struct (:data:`DRAKE_SECTIONS`) that this Drake
+    has; None when ``schema`` is not a section."""
+    if dataclasses.is_dataclass(schema):
+        return typing.get_type_hints(schema)
+    keys = DRAKE_SECTIONS.get(schema)
+    if keys is None:
+        return None
+    drake = {item.name: item.type for item in schema.__fields__}
+    return {name: drake[name] for name in typing.get_type_hints(keys) if name in drake}
+
+
+def _refuse_drake_field(schema, key, path: str, source: str) -> None:
+    """ConfigError for a field of a Drake struct that is not a scenario's key."""
+    if schema in DRAKE_SECTIONS and key in {item.name for item in schema.__fields__}:
+        raise ConfigError(
+            f"{source}: {path} is a field of Drake's {schema.__name__} that a scenario does "
+            f"not set (its keys: {', '.join(section_fields(schema))})"
+        )
+
+
+def angle_fields(schema) -> frozenset[str]:
+    """The names of the angle fields (ANGLE metadata) of a section."""
+    if not dataclasses.is_dataclass(schema):
+        return frozenset()
+    return frozenset(
+        item.name for item in dataclasses.fields(schema) if item.metadata.get("unit") == "rad"
+    )
+
+
+def _angle_list(value, where: str, source: str):
+    """A file's value of an angle field in rad: ``{deg: [...]}`` converted
+    (math.radians, so that ``{deg: [10]}`` is exactly math.radians(10)),
+    anything else returned as it is, for the type check."""
+    if not isinstance(value, dict):
+        return value
+    if list(value) != ["deg"]:
+        raise ConfigError(
+            f"{source}: {where} must be a list in rad or {{deg: [...]}} in degrees, "
+            f"got {short_repr(value)}"
+        )
+    degrees = value["deg"]
+    if not isinstance(degrees, list):
+        raise ConfigError(f"{source}: {where}.deg must be a list, got {short_repr(degrees)}")
+    radians = []
+    for index, item in enumerate(degrees):
+        _check_leaf(item, float, f"{where}.deg[{index}]", source)
+        radians.append(math.radians(item))
+    return radians
+
+
+def in_degrees(values):
+    """The list of angles ``values`` (rad) as ``{"deg": [...]}`` when each
+    has a short decimal in degrees that reads back as exactly it (the
+    shipped scenarios' 10, -5, 15); else ``values`` unchanged."""
+    if not isinstance(values, list) or not values:
+        return values
+    degrees = []
+    for value in values:
+        found = None
+        for digits in range(7):
+            candidate = round(math.degrees(value), digits)
+            if candidate.is_integer():
+                candidate = int(candidate)
+            if math.radians(candidate).hex() == float(value).hex():
+                found = candidate
+                break
+        if found is None:
+            return values
+        degrees.append(found)
+    return {"deg": degrees}
 
 
 @dataclass
@@ -181,7 +299,7 @@ class InitialState:
     """Where the run starts."""
 
     #: Satellite attitude as 1-2-3 angles (roll, pitch, yaw) of R_WS (rad).
-    attitude: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
+    attitude: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0], metadata=ANGLE)
     #: Satellite CoM position p_WS in W (m).
     position_W: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
     #: Satellite angular velocity w_WS_S (rad/s, in S).
@@ -189,7 +307,7 @@ class InitialState:
     #: Satellite CoM velocity v_WS_W (m/s, in W).
     velocity_W: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
     #: Joint angles θ (rad).
-    joint_positions: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
+    joint_positions: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0], metadata=ANGLE)
 
 
 @dataclass
@@ -199,7 +317,7 @@ class TargetConfig:
     #: Position of the target body in W (m).
     position_W: list[float] = field(default_factory=lambda: [3.0, 0.0, 1.5])
     #: Attitude of the target body, 1-2-3 angles of R_WT (rad).
-    attitude: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
+    attitude: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0], metadata=ANGLE)
 
 
 @dataclass
@@ -211,7 +329,7 @@ class Event:
     #: Switch the satellite's attitude control (propulsion) on or off.
     satellite_control: bool | None = None
     #: New commanded attitude, 1-2-3 angles (rad).
-    attitude_command: list[float] | None = None
+    attitude_command: list[float] | None = field(default=None, metadata=ANGLE)
     #: Switch the robot (joint trajectory generator) on or off.
     robot: bool | None = None
     #: New target point p_WT (m, in W).
@@ -313,7 +431,7 @@ class HilConfig:
     #: Facility frame pose: position of W's origin in F (m) ...
     p_FW: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
     #: ... and the 1-2-3 angles of R_FW (rad).
-    attitude_FW: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
+    attitude_FW: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0], metadata=ANGLE)
     #: Facility workspace for the chaser position p_FS, a box (m).
     workspace_min_F: list[float] = field(default_factory=lambda: [-5.0, -5.0, -5.0])
     workspace_max_F: list[float] = field(default_factory=lambda: [5.0, 5.0, 5.0])
@@ -359,11 +477,18 @@ class HilConfig:
     target_prediction: bool = False
 
 
-@dataclass
+@dataclass(eq=False)
 class SarosConfig:
-    """Everything one run needs."""
+    """Everything one run needs.
 
-    plant: PlantConfig = field(default_factory=PlantConfig)
+    Two configs are equal when their YAML data (:func:`config_data`) is:
+    Drake's config structs compare by identity.
+    """
+
+    #: The integrator (Drake's SimulatorConfig; keys: section ``simulator``).
+    simulator: SimulatorConfig = field(default_factory=_default_simulator)
+    #: The plant (Drake's MultibodyPlantConfig; keys: section ``plant``).
+    plant: MultibodyPlantConfig = field(default_factory=_default_plant)
     attitude_control: AttitudeControlConfig = field(default_factory=AttitudeControlConfig)
     joint_trajectory: JointTrajectoryConfig = field(default_factory=JointTrajectoryConfig)
     joint_servo: JointServoConfig = field(default_factory=JointServoConfig)
@@ -372,8 +497,13 @@ class SarosConfig:
     scenario: ScenarioConfig = field(default_factory=ScenarioConfig)
     hil: HilConfig = field(default_factory=HilConfig)
 
+    def __eq__(self, other):
+        if not isinstance(other, SarosConfig):
+            return NotImplemented
+        return config_data(self) == config_data(other)
 
-#: The finest ``PlantConfig.accuracy`` (relative): finer is rounding.
+
+#: The finest ``simulator.accuracy`` (relative): finer is rounding.
 MIN_ACCURACY = 1e-12
 #: Values of ``AttitudeControlConfig.feedforward_sampling``.
 FEEDFORWARD_SAMPLINGS = ("impulse", "start")
@@ -392,7 +522,7 @@ MIN_PERIOD = 1e-5
 #: kept in memory, 131 numbers a row (260 MB at this cap), and the signals
 #: derived from it after the run have as many rows.
 MAX_LOG_ROWS = 250_000
-#: Drake's integration schemes, the values of ``PlantConfig.integration_scheme``.
+#: Drake's integration schemes, the values of ``simulator.integration_scheme``.
 INTEGRATION_SCHEMES = tuple(GetIntegrationSchemes())
 #: Largest scenario file (bytes); the shipped ones are below 10 KB.
 MAX_FILE_BYTES = 1024 * 1024
@@ -466,6 +596,8 @@ def config_data(config: SarosConfig) -> dict:
 def _plain(value):
     if dataclasses.is_dataclass(value):
         return {item.name: _plain(getattr(value, item.name)) for item in dataclasses.fields(value)}
+    if type(value) in DRAKE_SECTIONS:
+        return {name: _plain(getattr(value, name)) for name in section_fields(type(value))}
     if isinstance(value, list | tuple | np.ndarray):
         return [_plain(item) for item in value]
     if isinstance(value, np.generic):
@@ -530,11 +662,15 @@ def _set_path(data: dict, path: str, value, source: str) -> None:
             raise ConfigError(
                 f"{source} {path}: {where} is a list: name an item by its index, {where}[0]"
             )
-        if not dataclasses.is_dataclass(schema):
+        hints = section_fields(schema)
+        if hints is None:
             raise ConfigError(f"{source} {path}: {where} is a value, not a section with keys")
-        hints = typing.get_type_hints(schema)
         key = match["key"]
+        moved = MOVED_KEYS.get(f"{where}.{key}" if where else key)
+        if moved is not None:
+            raise ConfigError(f"{source} {path}: {where}.{key} is now {moved}")
         if key not in hints:
+            _refuse_drake_field(schema, key, where and f"{where}.{key}" or key, f"{source} {path}")
             close = difflib.get_close_matches(key, hints, n=1)
             hint = f"did you mean {close[0]}? " if close else ""
             raise ConfigError(
@@ -553,7 +689,7 @@ def _set_path(data: dict, path: str, value, source: str) -> None:
                 )
             where = f"{where}[{index}]"
             parent, slot, node, schema = node, index, node[index], typing.get_args(schema)[0]
-    if dataclasses.is_dataclass(schema) and isinstance(value, dict) and isinstance(node, dict):
+    if section_fields(schema) is not None and isinstance(value, dict) and isinstance(node, dict):
         for key, item in value.items():
             _set_path(data, f"{path}.{key}", item, source)
         return
@@ -773,17 +909,23 @@ def _optional_inner(schema):
 
 
 def _check_types(raw, schema, where: str, source: str):
-    """Names the first field whose YAML value has the wrong type.
+    """Names the first field whose YAML value has the wrong type, and
+    writes each angle field given in degrees into ``raw`` in rad.
 
     yaml_load_typed rejects such values too, but without naming the field.
     """
     label = where or "the document"
-    if dataclasses.is_dataclass(schema):
+    hints = section_fields(schema)
+    if hints is not None:
         if not isinstance(raw, dict):
             raise ConfigError(f"{source}: {label} must be a mapping, got {short_repr(raw)}")
-        hints = typing.get_type_hints(schema)
+        angles = angle_fields(schema)
         for key, value in raw.items():
+            path = f"{where}.{key}" if where else str(key)
+            if path in MOVED_KEYS:
+                raise ConfigError(f"{source}: {path} is now {MOVED_KEYS[path]}")
             if key not in hints:
+                _refuse_drake_field(schema, key, path, source)
                 close = difflib.get_close_matches(str(key), hints, n=1)
                 hint = f"did you mean {close[0]}?" if close else f"known keys: {', '.join(hints)}"
                 raise ConfigError(
@@ -791,7 +933,9 @@ def _check_types(raw, schema, where: str, source: str):
                     f"{one_line(str(key), 60)} "
                     f"({hint})"
                 )
-            _check_types(value, hints[key], f"{where}.{key}" if where else key, source)
+            if key in angles:
+                value = raw[key] = _angle_list(value, path, source)
+            _check_types(value, hints[key], path, source)
         return
     inner = _optional_inner(schema)
     if inner is not None:
@@ -810,15 +954,15 @@ def _walk(value, schema, where: str, source: str):
     """Checks a config object against its declared types and every number
     for finiteness: a config built in code gets the checks a file's YAML
     gets from _check_types (a tuple or a 1-D array may stand for a list)."""
-    if dataclasses.is_dataclass(schema):
+    hints = section_fields(schema)
+    if hints is not None:
         if not isinstance(value, schema):
             raise ConfigError(
                 f"{source}: {where} must be a {schema.__name__}, got {short_repr(value)}"
             )
-        hints = typing.get_type_hints(schema)
-        for item in dataclasses.fields(schema):
-            path = f"{where}.{item.name}" if where else item.name
-            _walk(getattr(value, item.name), hints[item.name], path, source)
+        for name, hint in hints.items():
+            path = f"{where}.{name}" if where else name
+            _walk(getattr(value, name), hint, path, source)
         return
     inner = _optional_inner(schema)
     if inner is not None:
@@ -895,23 +1039,12 @@ def validate_config(config: SarosConfig, source: str = "config") -> SarosConfig:
         raise ConfigError(f"{source}: scenario.duration must be > 0 s, got {scenario.duration!r}")
     duration = scenario.duration
 
+    _validate_simulator(config.simulator, source)
     plant = config.plant
     if plant.time_step < 0.0:
         raise ConfigError(f"{source}: plant.time_step must be >= 0 s, got {plant.time_step!r}")
     if plant.time_step > 0.0:
         _period(plant.time_step, "plant.time_step", source)
-    if plant.integration_scheme not in INTEGRATION_SCHEMES:
-        raise ConfigError(
-            f"{source}: plant.integration_scheme = {short_repr(plant.integration_scheme)} is "
-            f"not one of Drake's: {', '.join(INTEGRATION_SCHEMES)}"
-        )
-    _period(plant.max_step_size, "plant.max_step_size", source)
-    # Below 1e-12 the error control asks for steps near rounding (0.5 s of
-    # test1 took 2.3-9.6 s at 1e-308): a run that never ends, not a finer one.
-    if not MIN_ACCURACY <= plant.accuracy < 1.0:
-        raise ConfigError(
-            f"{source}: plant.accuracy must be in [{MIN_ACCURACY:g}, 1), got {plant.accuracy!r}"
-        )
 
     attitude = config.attitude_control
     _period(attitude.period, "attitude_control.period", source)
@@ -1045,6 +1178,32 @@ def validate_config(config: SarosConfig, source: str = "config") -> SarosConfig:
                 f"{source}: {where}.end = {criterion.end!r} is before start = {criterion.start!r}"
             )
     return config
+
+
+def _validate_simulator(simulator: SimulatorConfig, source: str) -> None:
+    if simulator.integration_scheme not in INTEGRATION_SCHEMES:
+        raise ConfigError(
+            f"{source}: simulator.integration_scheme = {short_repr(simulator.integration_scheme)}"
+            f" is not one of Drake's: {', '.join(INTEGRATION_SCHEMES)}"
+        )
+    _period(simulator.max_step_size, "simulator.max_step_size", source)
+    # Below 1e-12 the error control asks for steps near rounding (0.5 s of
+    # test1 took 2.3-9.6 s at 1e-308): a run that never ends, not a finer one.
+    if not MIN_ACCURACY <= simulator.accuracy < 1.0:
+        raise ConfigError(
+            f"{source}: simulator.accuracy must be in [{MIN_ACCURACY:g}, 1), "
+            f"got {simulator.accuracy!r}"
+        )
+    if not simulator.target_realtime_rate >= 0.0:
+        raise ConfigError(
+            f"{source}: simulator.target_realtime_rate must be >= 0, "
+            f"got {simulator.target_realtime_rate!r}"
+        )
+    if simulator.start_time != 0.0:
+        raise ConfigError(
+            f"{source}: simulator.start_time must be 0 s (a scenario's times start at 0), "
+            f"got {simulator.start_time!r}"
+        )
 
 
 def parse_address(text: str, where: str, *, port_required: bool = True) -> tuple[str, int | None]:

@@ -449,20 +449,19 @@ OPTIONAL_INPUTS = ("attitude_feedforward_torque",)
 
 
 def simulator_config(config: SarosConfig, realtime_rate: float = 0.0) -> SimulatorConfig:
-    """The Simulator settings a SAROS run uses (``config.plant``)."""
-    plant = config.plant
-    return SimulatorConfig(
-        integration_scheme=plant.integration_scheme,
-        max_step_size=plant.max_step_size,
-        accuracy=plant.accuracy,
-        use_error_control=True,
-        target_realtime_rate=realtime_rate,
-    )
+    """The Simulator settings of a SAROS run: a copy of ``config.simulator``,
+    paced at ``realtime_rate`` when that is > 0 (``saros run
+    --realtime-rate``); 0 keeps the scenario's ``target_realtime_rate``."""
+    simulator = copy.deepcopy(config.simulator)
+    if realtime_rate > 0.0:
+        simulator.target_realtime_rate = realtime_rate
+    return simulator
 
 
 def make_simulator(diagram: Diagram, saros: Saros, *, realtime_rate: float = 0.0) -> Simulator:
     """A Simulator of ``diagram`` (which holds the systems of ``saros``) with
-    SAROS's integrator settings applied and ``saros.config.initial_state``
+    ``saros.config.simulator`` applied (ApplySimulatorConfig, paced as
+    :func:`simulator_config` says) and ``saros.config.initial_state``
     written into its context (velocities included, which have no default in
     Drake), not yet initialized.
 

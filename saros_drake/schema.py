@@ -4,7 +4,11 @@ A field's meaning and unit is its ``#:`` comment in ``saros_drake/config.py``
 (Sphinx's convention), read from the source once; a field on the line right
 after another, without a comment of its own, shares that one's (the pairs
 ``workspace_min_F`` and ``workspace_max_F``). A section's is the first
-paragraph of its class docstring. From these:
+paragraph of its class docstring. A Drake config struct (``simulator``,
+``plant``) has no ``#:`` comments of its own: its keys and their comments
+are those of its class in ``saros_drake.config.DRAKE_SECTIONS``. An angle
+field is shown in degrees (``{deg: [...]}``) where that reads back exactly.
+From these:
 
 * :func:`scenario_template`: a scenario as a YAML file to edit, every field
   with its value and its comment (``saros show``);
@@ -24,10 +28,14 @@ import textwrap
 import typing
 
 from saros_drake.config import (
+    DRAKE_SECTIONS,
     METRIC_MEANINGS,
     SarosConfig,
     _optional_inner,
+    angle_fields,
     config_data,
+    in_degrees,
+    section_fields,
     yaml_flow,
 )
 
@@ -38,7 +46,10 @@ WIDTH = 99
 @functools.cache
 def field_docs(cls: type) -> dict[str, str]:
     """Field name -> its ``#:`` comment as one line ("" if it has none), for
-    the dataclass ``cls``, in field order."""
+    the dataclass ``cls`` (or Drake struct: its keys), in field order."""
+    keys = section_fields(cls)
+    if cls in DRAKE_SECTIONS:
+        return {name: field_docs(DRAKE_SECTIONS[cls]).get(name, "") for name in keys}
     lines, _ = inspect.getsourcelines(cls)
     (class_node,) = ast.parse(textwrap.dedent("".join(lines))).body
     docs = {}
@@ -64,7 +75,16 @@ def field_docs(cls: type) -> dict[str, str]:
 
 def summary(cls: type) -> str:
     """The first paragraph of ``cls``'s docstring, as one line."""
-    return " ".join(inspect.cleandoc(cls.__doc__).split("\n\n")[0].split())
+    return " ".join(_docstring(cls).split("\n\n")[0].split())
+
+
+def _docstring(cls: type) -> str:
+    """A section's docstring (a Drake struct's: its keys class's)."""
+    return inspect.cleandoc(DRAKE_SECTIONS.get(cls, cls).__doc__)
+
+
+def _is_section(hint) -> bool:
+    return section_fields(hint) is not None
 
 
 def type_name(hint) -> str:
@@ -83,10 +103,10 @@ def sections() -> list[tuple[str, type]]:
     found = []
 
     def visit(cls: type, prefix: str) -> None:
-        for name, hint in typing.get_type_hints(cls).items():
+        for name, hint in section_fields(cls).items():
             path = f"{prefix}.{name}" if prefix else name
             item = _list_item(hint)
-            if dataclasses.is_dataclass(hint):
+            if _is_section(hint):
                 found.append((path, hint))
                 visit(hint, path)
             elif item is not None:
@@ -106,10 +126,28 @@ def _list_item(hint) -> type | None:
     return None
 
 
-def _default(item: dataclasses.Field):
-    if item.default_factory is not dataclasses.MISSING:
-        return item.default_factory()
-    return item.default
+def section_defaults(path: str, cls: type) -> dict:
+    """The default YAML data of the section at ``path`` (as from
+    :func:`sections`): a list item's are its class's defaults."""
+    if "[i]" in path:
+        return config_data_of(cls())
+    data = config_data(SarosConfig())
+    for key in path.split("."):
+        data = data[key]
+    return data
+
+
+def config_data_of(section) -> dict:
+    """A section object as YAML data (what :func:`config_data` holds)."""
+    from saros_drake.config import _plain
+
+    return _plain(section)
+
+
+def shown(cls: type, name: str, value):
+    """A field's value as a template shows it: an angle field in degrees
+    where that reads back exactly."""
+    return in_degrees(value) if name in angle_fields(cls) else value
 
 
 # -- saros show ---------------------------------------------------------------
@@ -122,7 +160,8 @@ def scenario_template(config: SarosConfig, title: str) -> str:
     lines = [
         f"# {title}: every field of a SAROS scenario, its unit in the comment above it.",
         "# Save it, edit it, run it with 'saros run FILE.yaml'; a key left out keeps its",
-        "# default. Every key, type and default: docs/scenario-schema.md.",
+        "# default. Angles are in rad or, as shown where exact, in degrees: {deg: [...]}.",
+        "# Every key, type and default: docs/scenario-schema.md.",
     ]
     _write_section(lines, SarosConfig, config_data(config), "")
     return "\n".join(lines) + "\n"
@@ -141,23 +180,23 @@ def _comment(lines: list[str], text: str, indent: str, hanging: str = "") -> Non
 
 
 def _write_section(lines: list[str], cls: type, data: dict, indent: str) -> None:
-    docs, hints = field_docs(cls), typing.get_type_hints(cls)
-    shown = None  # the comment above the field before: a group shares one
+    docs, hints = field_docs(cls), section_fields(cls)
+    above = None  # the comment above the field before: a group shares one
     for name, value in data.items():
         hint = hints[name]
-        if dataclasses.is_dataclass(hint):
+        if _is_section(hint):
             lines.append("")
             _comment(lines, docs[name] or summary(hint), indent)
             lines.append(f"{indent}{name}:")
             _write_section(lines, hint, value, indent + "  ")
-            shown = None
+            above = None
             continue
-        if docs[name] != shown:
+        if docs[name] != above:
             _comment(lines, docs[name], indent)
-            shown = docs[name]
+            above = docs[name]
         item = _list_item(hint)
         if item is None:
-            lines.append(f"{indent}{name}: {yaml_flow(value)}")
+            lines.append(f"{indent}{name}: {yaml_flow(shown(cls, name, value))}")
             continue
         _comment(lines, f"Each item ({item.__name__}). {summary(item)}", indent)
         for key, doc in field_docs(item).items():
@@ -172,14 +211,15 @@ def _write_section(lines: list[str], cls: type, data: dict, indent: str) -> None
 def _write_items(lines: list[str], cls: type, items: list[dict], indent: str) -> None:
     """Each item with the fields it sets: those left unset (null, empty, as
     their default is) are left out, so that an event says what it changes."""
-    unset = {item.name for item in dataclasses.fields(cls) if _default(item) in (None, "", [])}
+    defaults = config_data_of(cls())
+    unset = {name for name, value in defaults.items() if value in (None, "", [])}
     for entry in items:
         keys = [
             key for key, value in entry.items() if key not in unset or value not in (None, "", [])
         ]
         for number, key in enumerate(keys):
             lead = "- " if number == 0 else "  "
-            lines.append(f"{indent}{lead}{key}: {yaml_flow(entry[key])}")
+            lines.append(f"{indent}{lead}{key}: {yaml_flow(shown(cls, key, entry[key]))}")
 
 
 # -- docs/scenario-schema.md ----------------------------------------------------
@@ -217,8 +257,12 @@ def schema_markdown() -> str:
         "A scenario is a YAML file (UTF-8; numbers as in YAML 1.2, so `1e3` is a float) with",
         "any of the sections below; a key left out keeps the default listed here, and keys",
         "starting with `_` are ignored (a place for anchors). Lists of three are per axis",
-        "(x, y, z of S) or per joint (joint1, joint2, joint3); angles are in rad. Frames and",
-        "signs: [conventions.md](conventions.md).",
+        "(x, y, z of S) or per joint (joint1, joint2, joint3). Angles are in rad; a key of",
+        "type *angles* also reads degrees, `{deg: [10, -5, 15]}` (each converted by",
+        "`math.radians`: `{deg: [10]}` is exactly `[0.17453292519943295]`), and `saros show`",
+        "prints them so where that reads back bit for bit. `simulator` and `plant` are Drake's",
+        "own `SimulatorConfig` and `MultibodyPlantConfig` (the keys listed; the others keep",
+        "Drake's defaults). Frames and signs: [conventions.md](conventions.md).",
         "",
         "- `saros show NAME` prints a shipped scenario (or a file) with every key, its value",
         "  and its unit: save it, edit it, `saros run FILE.yaml`.",
@@ -236,26 +280,28 @@ def schema_markdown() -> str:
     out.append(f"- [Criterion metrics](#{_anchor('Criterion metrics')})")
     out.append(f"- [Signals](#{_anchor('Signals')})")
     for path, cls in sections():
-        out += ["", f"## {path}", "", _markdown(inspect.cleandoc(cls.__doc__)), ""]
+        out += ["", f"## {path}", "", _markdown(_docstring(cls)), ""]
         out += ["| key | type | default | meaning and unit |", "|---|---|---|---|"]
-        docs, hints = field_docs(cls), typing.get_type_hints(cls)
+        docs, hints = field_docs(cls), section_fields(cls)
+        defaults, angles = section_defaults(path, cls), angle_fields(cls)
         group = None  # the first field of a group that shares one comment
-        for item in dataclasses.fields(cls):
-            hint = hints[item.name]
-            nested = f"{path}.{item.name}"
-            if group is None or docs[item.name] != docs[group]:
-                group = item.name
-            if group != item.name:
-                default, doc = yaml_flow(_default(item)), f"As `{group}` above."
-            elif dataclasses.is_dataclass(hint):
+        for name, hint in hints.items():
+            nested = f"{path}.{name}"
+            default = yaml_flow(shown(cls, name, defaults[name]))
+            if group is None or docs[name] != docs[group]:
+                group = name
+            if group != name:
+                doc = f"As `{group}` above."
+            elif _is_section(hint):
                 default, doc = "", f"section [`{nested}`](#{_anchor(nested)})"
             elif _list_item(hint) is not None:
-                default = yaml_flow(_default(item))
-                doc = f"{_cell(docs[item.name])} Items: [`{nested}[i]`](#{_anchor(nested + '[i]')})"
+                doc = f"{_cell(docs[name])} Items: [`{nested}[i]`](#{_anchor(nested + '[i]')})"
             else:
-                default, doc = yaml_flow(_default(item)), _cell(docs[item.name])
+                doc = _cell(docs[name])
             default = f"`{_cell(default)}`" if default else ""
-            out.append(f"| `{item.name}` | {type_name(hint)} | {default} | {doc} |")
+            kind = type_name(hint).replace("list of float", "angles") if name in angles else None
+            kind = kind or type_name(hint)
+            out.append(f"| `{name}` | {kind} | {default} | {doc} |")
     out += ["", "## Criterion metrics", ""]
     out += [
         "What `scenario.criteria[i].metric` measures over the window's samples x(t), the",

@@ -602,16 +602,23 @@ FIELD_CASES = list(_field_cases())
 PHYSICAL_CASES = {
     "plant.time_step negative": ("plant.time_step", -1.0),
     "plant.time_step tiny": ("plant.time_step", 1e-9),
-    "plant.integration_scheme bogus": ("plant.integration_scheme", "bogus"),
-    "plant.integration_scheme empty": ("plant.integration_scheme", ""),
-    "plant.max_step_size zero": ("plant.max_step_size", 0.0),
-    "plant.max_step_size negative": ("plant.max_step_size", -0.1),
-    "plant.max_step_size 1e-9": ("plant.max_step_size", 1e-9),
-    "plant.max_step_size 1e-6": ("plant.max_step_size", 1e-6),
-    "plant.accuracy zero": ("plant.accuracy", 0.0),
-    "plant.accuracy one": ("plant.accuracy", 1.0),
-    "plant.accuracy negative": ("plant.accuracy", -1e-5),
-    "plant.accuracy below rounding": ("plant.accuracy", 1e-308),
+    "simulator.integration_scheme bogus": ("simulator.integration_scheme", "bogus"),
+    "simulator.integration_scheme empty": ("simulator.integration_scheme", ""),
+    "simulator.max_step_size zero": ("simulator.max_step_size", 0.0),
+    "simulator.max_step_size negative": ("simulator.max_step_size", -0.1),
+    "simulator.max_step_size 1e-9": ("simulator.max_step_size", 1e-9),
+    "simulator.max_step_size 1e-6": ("simulator.max_step_size", 1e-6),
+    "simulator.accuracy zero": ("simulator.accuracy", 0.0),
+    "simulator.accuracy one": ("simulator.accuracy", 1.0),
+    "simulator.accuracy negative": ("simulator.accuracy", -1e-5),
+    "simulator.accuracy below rounding": ("simulator.accuracy", 1e-308),
+    "simulator.target_realtime_rate negative": ("simulator.target_realtime_rate", -1.0),
+    "simulator.start_time set": ("simulator.start_time", 1.0),
+    "initial_state.attitude degrees of size 2": (
+        "initial_state.attitude",
+        {"deg": [10, 5]},
+        "initial_state.attitude",
+    ),
     "attitude_control.period zero": ("attitude_control.period", 0.0),
     "attitude_control.period 1e-7": ("attitude_control.period", 1e-7),
     "attitude_control.kp negative": (
@@ -694,7 +701,9 @@ PHYSICAL_CASES = {
     "scenario.criteria[0] none": ("scenario.criteria[0]", None),
     "plant none": ("plant", None),
     "plant a dict": ("plant", {"time_step": 0.0}),
-    "attitude_control a PlantConfig": ("attitude_control", SarosConfig().plant),
+    "simulator a dict": ("simulator", {"accuracy": 1e-5}),
+    "attitude_control a MultibodyPlantConfig": ("attitude_control", SarosConfig().plant),
+    "plant a SimulatorConfig": ("plant", SarosConfig().simulator),
 }
 PHYSICAL_CASES_LIST = [
     (label, case[0], case[1], case[2] if len(case) > 2 else case[0])
@@ -749,9 +758,9 @@ def test_validate_config_source_must_be_text():
 
 def test_the_integration_scheme_is_named_with_drakes_list():
     config = copy.deepcopy(BASE_CONFIG)
-    config.plant.integration_scheme = "bogus"
+    config.simulator.integration_scheme = "bogus"
     message = assert_rejected(
-        lambda: validate_config(config), ConfigError, "plant.integration_scheme"
+        lambda: validate_config(config), ConfigError, "simulator.integration_scheme"
     )
     assert "'bogus'" in message and "runge_kutta3" in message, message
 
@@ -767,8 +776,8 @@ def test_a_tiny_period_says_why():
 
 def test_numpy_scalars_in_a_config_are_accepted():
     config = copy.deepcopy(BASE_CONFIG)
-    config.plant.max_step_size = np.float32(0.125)
-    config.plant.accuracy = np.float64(1e-5)
+    config.simulator.max_step_size = np.float32(0.125)
+    config.simulator.accuracy = np.float64(1e-5)
     config.attitude_control.period = np.float32(0.125)
     config.attitude_control.kp = [np.float32(45.0), np.int64(45), 45.0]
     config.attitude_control.cooperative = np.bool_(False)

@@ -100,8 +100,8 @@ CORPUS = {
     ),
     "duplicate sections": (
         "duplicate_sections.yaml",
-        b"plant:\n  accuracy: 1.0e-6\nscenario:\n  name: x\nplant:\n  accuracy: 1.0e-3\n",
-        ["duplicate_sections.yaml", "duplicate key", "plant", "line 5", "line 1"],
+        b"simulator:\n  accuracy: 1.0e-6\nscenario:\n  name: x\nsimulator:\n  accuracy: 1.0e-3\n",
+        ["duplicate_sections.yaml", "duplicate key", "simulator", "line 5", "line 1"],
     ),
     "a duplicate key in a flow mapping": (
         "duplicate_flow.yaml",
@@ -115,8 +115,8 @@ CORPUS = {
     ),
     "a long bad value": (
         "long_value.yaml",
-        ("plant:\n  integration_scheme: " + "x" * 100_000 + "\n").encode(),
-        ["long_value.yaml", "plant.integration_scheme", "xxx"],
+        ("simulator:\n  integration_scheme: " + "x" * 100_000 + "\n").encode(),
+        ["long_value.yaml", "simulator.integration_scheme", "xxx"],
     ),
     "a long list of strings for a vector": (
         "long_list.yaml",
@@ -134,8 +134,48 @@ CORPUS = {
     ),
     "a bogus integration scheme": (
         "scheme.yaml",
-        b"plant:\n  integration_scheme: bogus\n",
-        ["scheme.yaml", "plant.integration_scheme", "bogus"],
+        b"simulator:\n  integration_scheme: bogus\n",
+        ["scheme.yaml", "simulator.integration_scheme", "bogus"],
+    ),
+    "a key that moved to simulator": (
+        "moved.yaml",
+        b"plant:\n  accuracy: 1.0e-6\n",
+        ["moved.yaml", "plant.accuracy is now simulator.accuracy"],
+    ),
+    "a Drake field that is not a scenario key": (
+        "drake_field.yaml",
+        b"plant:\n  penetration_allowance: 1.0e-3\n",
+        ["drake_field.yaml", "plant.penetration_allowance", "MultibodyPlantConfig", "time_step"],
+    ),
+    "a scalar for a Drake section": (
+        "scalar_simulator.yaml",
+        b"simulator: 3\n",
+        ["scalar_simulator.yaml", "simulator", "mapping"],
+    ),
+    "degrees given as a scalar": (
+        "deg_scalar.yaml",
+        b"initial_state:\n  attitude: {deg: 10}\n",
+        ["deg_scalar.yaml", "initial_state.attitude.deg must be a list", "10"],
+    ),
+    "degrees in another unit": (
+        "grad.yaml",
+        b"target:\n  attitude: {grad: [1, 2, 3]}\n",
+        ["grad.yaml", "target.attitude must be a list in rad or {deg: [...]}", "grad"],
+    ),
+    "a degree that is text": (
+        "deg_text.yaml",
+        b"scenario:\n  events:\n    - {time: 1.0, attitude_command: {deg: [10, ten, 0]}}\n",
+        ["deg_text.yaml", "scenario.events[0].attitude_command.deg[1] must be a number", "ten"],
+    ),
+    "a degree that is not finite": (
+        "deg_inf.yaml",
+        b"joint_trajectory:\n  max_position: {deg: [180, .inf, 180]}\n",
+        ["deg_inf.yaml", "joint_trajectory.max_position.deg[1]", "finite"],
+    ),
+    "degrees outside the joint limits": (
+        "deg_limits.yaml",
+        b"initial_state:\n  joint_positions: {deg: [0, -40, 0]}\n",
+        ["deg_limits.yaml", "initial_state.joint_positions[1]", "outside the joint limits"],
     ),
     "a bool for a number": (
         "bool.yaml",

@@ -248,8 +248,8 @@ def test_make_simulator_applies_initial_velocities_and_integrator():
     np.testing.assert_allclose(V_WS.translational(), [0.1, 0.0, -0.05], atol=1e-15)
     integrator = simulator.get_integrator()
     assert isinstance(integrator, RungeKutta3Integrator)
-    assert integrator.get_target_accuracy() == config.plant.accuracy
-    assert integrator.get_maximum_step_size() == config.plant.max_step_size
+    assert integrator.get_target_accuracy() == config.simulator.accuracy
+    assert integrator.get_maximum_step_size() == config.simulator.max_step_size
 
     # In a builder of the caller's: an input left open is named by its
     # exported name before any simulated time passes.

@@ -2,13 +2,12 @@
 stale), every config field has the comment it is documented by, and the
 README's references to the docs resolve to files of this repository."""
 
-import dataclasses
 import re
 import subprocess
 import sys
 from pathlib import Path
 
-from saros_drake.config import METRICS
+from saros_drake.config import DRAKE_SECTIONS, METRICS, section_fields
 from saros_drake.schema import field_docs, schema_markdown, sections
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -37,9 +36,9 @@ def test_every_key_metric_and_window_is_in_it():
     text = schema_markdown()
     for path, cls in sections():
         assert f"\n## {path}\n" in text
-        for item in dataclasses.fields(cls):
-            assert f"\n| `{item.name}` |" in text, (path, item.name)
-            assert field_docs(cls)[item.name], f"{cls.__name__}.{item.name} has no #: comment"
+        for name in section_fields(cls):
+            assert f"\n| `{name}` |" in text, (path, name)
+            assert field_docs(cls)[name], f"{cls.__name__}.{name} has no #: comment"
     for metric in METRICS:
         assert f"\n| `{metric}` |" in text
     window = text.split("\n## scenario.criteria[i]\n")[1].split("\n## ")[0]
@@ -57,3 +56,13 @@ def test_the_readme_points_at_docs_in_this_repository():
     conventions = (ROOT / "docs" / "conventions.md").read_text(encoding="utf-8")
     for term in ("X_WS", "p_AT", "w_WS_S", "RollPitchYaw", "robot_torque_on_satellite"):
         assert term in conventions
+
+
+def test_every_documented_drake_key_is_a_field_of_this_drake():
+    """The keys a scenario may set in Drake's structs exist in this Drake
+    (1.51 and 1.58 alike: the schema is the same on both)."""
+    for struct, keys in DRAKE_SECTIONS.items():
+        documented = list(keys.__annotations__)
+        assert list(section_fields(struct)) == documented, struct.__name__
+        for name in documented:
+            assert field_docs(struct)[name], f"{struct.__name__}.{name} has no #: comment"

@@ -5,7 +5,7 @@ it starts, with one line naming the field; `saros list` and `saros show` end
 quietly when their reader stops early."""
 
 import copy
-import dataclasses
+import math
 import os
 import subprocess
 import sys
@@ -15,7 +15,16 @@ import numpy as np
 import pytest
 import yaml
 
-from saros_drake.config import ConfigError, SarosConfig, apply_overrides, load_config
+from saros_drake.config import (
+    ConfigError,
+    SarosConfig,
+    angle_fields,
+    apply_overrides,
+    config_data,
+    load_config,
+    section_fields,
+)
+from saros_drake.diagram import make_saros_diagram, make_simulator, simulator_config
 from saros_drake.scenarios import SCENARIO_DIR, list_scenarios, resolve_scenario
 from saros_drake.schema import field_docs, sections
 
@@ -68,7 +77,7 @@ def test_the_template_has_every_field_with_its_comment():
         node = data
         for key in path.split("."):
             node = node[key]
-        assert list(node) == [item.name for item in dataclasses.fields(cls)], path
+        assert list(node) == list(section_fields(cls)), path
     lines = text.splitlines()
     for path, cls in sections():
         for key, doc in field_docs(cls).items():
@@ -176,14 +185,29 @@ BAD_OVERRIDES = {
         "attitude_control.kpp=[1,2,3]",
         ["--set attitude_control.kpp", "did you mean kp?", "known keys: period, kp, ki"],
     ),
-    "unknown section": ("nope.kp=1", ["--set nope.kp", "known keys: plant, attitude_control"]),
+    "unknown section": (
+        "nope.kp=1",
+        ["--set nope.kp", "known keys: simulator, plant, attitude_control"],
+    ),
+    "a key that moved": (
+        "plant.max_step_size=0.1",
+        ["--set plant.max_step_size", "plant.max_step_size is now simulator.max_step_size"],
+    ),
+    "a Drake field that is not a key": (
+        "simulator.start_time=1",
+        ["--set simulator.start_time", "field of Drake's SimulatorConfig", "accuracy"],
+    ),
+    "degrees of the wrong size": (
+        "initial_state.attitude={deg: [10, -5]}",
+        ["--set", "initial_state.attitude needs 3 values"],
+    ),
     "wrong type": ("attitude_control.kp=[1,x,3]", ["attitude_control.kp[1] must be a number"]),
     "wrong size": ("attitude_control.kp=[50,50]", ["attitude_control.kp needs 3 values"]),
     "not a bool": ("attitude_control.cooperative=2", ["attitude_control.cooperative", "true"]),
     "not finite": ("scenario.duration=.inf", ["scenario.duration must be finite"]),
     "bad yaml": ("attitude_control.kp=[1,2", ["--set attitude_control.kp: not valid YAML"]),
     "no value": ("attitude_control.kp", ["expected PATH=VALUE"]),
-    "a value, not a section": ("plant.accuracy.x=1", ["plant.accuracy is a value"]),
+    "a value, not a section": ("simulator.accuracy.x=1", ["simulator.accuracy is a value"]),
     "a list, not an item": ("scenario.events.time=1", ["name an item by its index"]),
     "index out of range": (
         "scenario.criteria[99].threshold=1",
@@ -240,3 +264,92 @@ def test_apply_overrides_returns_a_new_config_and_leaves_its_input():
     with pytest.raises(ConfigError, match="--set: scenario.name must be a string, got 1000.0"):
         apply_overrides(config, ["scenario.name=1e3"])
     assert isinstance(changed, SarosConfig)
+
+
+# -- angles in degrees, Drake's config structs -----------------------------------
+
+
+def _angle_paths():
+    """Every angle field's path (list items as [0]) and its section."""
+    for path, cls in sections():
+        for name in sorted(angle_fields(cls)):
+            yield f"{path}.{name}".replace("[i]", "[0]"), cls, name
+
+
+def test_every_angle_field_reads_degrees_bit_for_bit(tmp_path):
+    paths = list(_angle_paths())
+    assert {path for path, _, _ in paths} >= {
+        "initial_state.attitude",
+        "initial_state.joint_positions",
+        "target.attitude",
+        "scenario.events[0].attitude_command",
+        "joint_trajectory.min_position",
+        "joint_trajectory.max_position",
+        "attitude_control.integral_band",
+        "hil.attitude_FW",
+    }
+    for path, _, _ in paths:
+        # Within the joint limits and the other bounds whatever the field.
+        degrees = [-10, -5, -15.5] if path.endswith("min_position") else [10, 5, 15.5]
+        config = apply_overrides(resolve_scenario("test2"), [f"{path}={{deg: {degrees}}}"])
+        node = config_data(config)
+        for key in path.replace("[0]", ".0").split("."):
+            node = node[int(key)] if key.isdigit() else node[key]
+        assert [value.hex() for value in node] == [math.radians(d).hex() for d in degrees], path
+
+
+def test_a_scenario_file_in_degrees_is_the_scenario_in_rad(tmp_path):
+    text = (SCENARIO_DIR / "test6.yaml").read_text()
+    assert "attitude_command: {deg: [10, -5, 15]}" in text
+    in_rad = tmp_path / "rad.yaml"
+    in_rad.write_text(
+        text.replace(
+            "{deg: [10, -5, 15]}", "[0.17453292519943295, -0.08726646259971647, 0.2617993877991494]"
+        )
+    )
+    assert load_config(in_rad) == resolve_scenario("test6")
+
+
+def test_show_prints_angles_in_degrees_where_they_read_back_exactly():
+    text = _saros("show", "test6").stdout
+    assert "  attitude: {deg: [10, -5, 15]}" in text  # initial_state
+    assert "attitude_command: {deg: [10, -5, 15]}" in text
+    assert "  min_position: {deg: [-180, -30, 0]}" in text
+    # 0.0087 rad is no short number of degrees: it stays in rad.
+    assert "  integral_band: [0.0087, 0.0087, 0.0087]" in text
+    assert "0.17453292519943295" not in text
+
+
+def test_show_prints_the_drake_sections_with_their_keys():
+    data = yaml.safe_load(_saros("show", "test1").stdout)
+    assert data["simulator"] == {
+        "integration_scheme": "runge_kutta3",
+        "max_step_size": 0.125,
+        "accuracy": 3e-6,
+        "use_error_control": True,
+        "target_realtime_rate": 0.0,
+    }
+    assert data["plant"] == {"time_step": 0.0}
+
+
+def test_the_simulator_section_is_what_the_simulator_gets():
+    config = apply_overrides(
+        SarosConfig(),
+        [
+            "simulator={integration_scheme: runge_kutta5, accuracy: 1e-5, max_step_size: 0.0625}",
+            "simulator.target_realtime_rate=0.5",
+        ],
+    )
+    diagram, saros = make_saros_diagram(config)
+    simulator = make_simulator(diagram, saros)
+    integrator = simulator.get_integrator()
+    assert simulator_config(config).integration_scheme == "runge_kutta5"
+    assert integrator.get_target_accuracy() == 1e-5
+    assert integrator.get_maximum_step_size() == 0.0625
+    assert simulator.get_target_realtime_rate() == 0.5
+    # A run's --realtime-rate paces that run; 0 keeps the scenario's.
+    assert simulator_config(config, 2.0).target_realtime_rate == 2.0
+    assert simulator_config(config).target_realtime_rate == 0.5
+    assert config.simulator.target_realtime_rate == 0.5  # a copy was changed
+    fixed = apply_overrides(config, ["simulator.use_error_control=false"])
+    assert make_simulator(*make_saros_diagram(fixed)).get_integrator().get_fixed_step_mode()

@@ -346,8 +346,10 @@ def run_scenario(
     Args:
         scenario: a shipped name (see :func:`list_scenarios`), a YAML path or
             a :class:`SarosConfig`.
-        realtime_rate: 0 runs as fast as possible; 1.0 paces to wall time
-            (Drake's approximate pacing; ``saros hil`` paces itself).
+        realtime_rate: > 0 paces the run at this rate (1.0: wall time;
+            Drake's approximate pacing; ``saros hil`` paces itself); 0 keeps
+            the scenario's ``simulator.target_realtime_rate`` (default 0: as
+            fast as possible).
         meshcat: draw the run live in this Meshcat (and record it there).
         progress: called as ``progress(sim_time, duration)`` about once per
             simulated second.

@@ -8,7 +8,7 @@ scenario:
     - {time: 0.0, satellite_control: false, robot: false}
     - time: 5.0
       satellite_control: true
-      attitude_command: [0.17453292519943295, -0.08726646259971647, 0.2617993877991494]
+      attitude_command: {deg: [10, -5, 15]}
       note: "control on, command roll 10 deg, pitch -5 deg, yaw 15 deg"
   criteria:
     - name: command reached and held
@@ -43,7 +43,7 @@ scenario:
     - name: momentum balance
       description: "the attitude torque is the only external load: dh/dt = τ_act,W, to 1e-6 of the momentum the bodies carry"
       # Measured 5.2e-9 here (2.9e-7 at worst, test6_cooperative): the
-      # integrator's error, in proportion to plant.accuracy (3e-6; 1e-5: 8.6e-7).
+      # integrator's error, in proportion to simulator.accuracy (3e-6; 1e-5: 8.6e-7).
       signal: momentum_balance_residual
       metric: max_abs
       threshold: 1.0e-6

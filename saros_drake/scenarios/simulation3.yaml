@@ -3,7 +3,7 @@
 # towards a target outside the workspace; then propulsion on again while the
 # arm pursues it.
 initial_state:
-  attitude: [0.17453292519943295, -0.08726646259971647, 0.2617993877991494]
+  attitude: {deg: [10, -5, 15]}
 scenario:
   name: simulation3
   description: "Simulation 3 (Tests 3, 4, 5): hold, reach out with propulsion off, propulsion back on"
@@ -12,7 +12,7 @@ scenario:
     - time: 0.0
       satellite_control: true
       robot: false
-      attitude_command: [0.17453292519943295, -0.08726646259971647, 0.2617993877991494]
+      attitude_command: {deg: [10, -5, 15]}
       target_position_W: [2.2, 1.6, 2.6]
       note: "Test 3: hold the commanded orientation"
     - {time: 20.0, satellite_control: false, robot: true, note: "Test 4: propulsion off, robot on"}
@@ -97,7 +97,7 @@ scenario:
     - name: momentum balance
       description: "the attitude torque is the only external load: dh/dt = τ_act,W, to 1e-6 of the momentum the bodies carry"
       # Measured 1.2e-7 here (2.9e-7 at worst, test6_cooperative): the
-      # integrator's error, in proportion to plant.accuracy (3e-6; 1e-5: 8.6e-7).
+      # integrator's error, in proportion to simulator.accuracy (3e-6; 1e-5: 8.6e-7).
       signal: momentum_balance_residual
       metric: max_abs
       threshold: 1.0e-6

@@ -2,7 +2,7 @@
 # hold the orientation, then reach the handle inside the workspace and hold
 # it while the attitude controller fights the arm's disturbance.
 initial_state:
-  attitude: [0.17453292519943295, -0.08726646259971647, 0.2617993877991494]
+  attitude: {deg: [10, -5, 15]}
 scenario:
   name: simulation4
   description: "Simulation 4 (Tests 3, 6): hold, then reach the handle inside the workspace"
@@ -11,7 +11,7 @@ scenario:
     - time: 0.0
       satellite_control: true
       robot: false
-      attitude_command: [0.17453292519943295, -0.08726646259971647, 0.2617993877991494]
+      attitude_command: {deg: [10, -5, 15]}
       note: "Test 3: hold the commanded orientation"
     - {time: 20.0, robot: true, note: "Test 6: robot on, target: the handle"}
   criteria:
@@ -69,7 +69,7 @@ scenario:
     - name: momentum balance
       description: "the attitude torque is the only external load: dh/dt = τ_act,W, to 1e-6 of the momentum the bodies carry"
       # Measured 2.3e-7 here (2.9e-7 at worst, test6_cooperative): the
-      # integrator's error, in proportion to plant.accuracy (3e-6; 1e-5: 8.6e-7).
+      # integrator's error, in proportion to simulator.accuracy (3e-6; 1e-5: 8.6e-7).
       signal: momentum_balance_residual
       metric: max_abs
       threshold: 1.0e-6

@@ -8,7 +8,7 @@ scenario:
     - {time: 0.0, satellite_control: false, robot: false, note: "Test 1: everything off"}
     - time: 20.0
       satellite_control: true
-      attitude_command: [0.17453292519943295, -0.08726646259971647, 0.2617993877991494]
+      attitude_command: {deg: [10, -5, 15]}
       note: "Test 2: control on, roll 10 deg, pitch -5 deg, yaw 15 deg"
     - {time: 80.0, note: "Test 3: hold the commanded orientation"}
     - {time: 100.0, robot: true, note: "Test 6: robot on, target: the handle"}
@@ -109,7 +109,7 @@ scenario:
     - name: momentum balance
       description: "the attitude torque is the only external load: dh/dt = τ_act,W, to 1e-6 of the momentum the bodies carry"
       # Measured 9.9e-8 here (2.9e-7 at worst, test6_cooperative): the
-      # integrator's error, in proportion to plant.accuracy (3e-6; 1e-5: 8.6e-7).
+      # integrator's error, in proportion to simulator.accuracy (3e-6; 1e-5: 8.6e-7).
       signal: momentum_balance_residual
       metric: max_abs
       threshold: 1.0e-6

@@ -1,7 +1,7 @@
 # Test Plan 2.0, Test 3: maintain the final orientation commanded (the
 # attitude Test 2 ended at), with the satellite control system on.
 initial_state:
-  attitude: [0.17453292519943295, -0.08726646259971647, 0.2617993877991494]
+  attitude: {deg: [10, -5, 15]}
 scenario:
   name: test3
   description: "Test 3: control on, the commanded final orientation is maintained"
@@ -10,7 +10,7 @@ scenario:
     - time: 0.0
       satellite_control: true
       robot: false
-      attitude_command: [0.17453292519943295, -0.08726646259971647, 0.2617993877991494]
+      attitude_command: {deg: [10, -5, 15]}
       note: "hold the attitude reached in Test 2"
   criteria:
     - name: orientation maintained
@@ -26,7 +26,7 @@ scenario:
     - name: momentum balance
       description: "the attitude torque is the only external load: dh/dt = τ_act,W, to 1e-6 of the momentum the bodies carry"
       # Measured 8.4e-10 here (2.9e-7 at worst, test6_cooperative): the
-      # integrator's error, in proportion to plant.accuracy (3e-6; 1e-5: 8.6e-7).
+      # integrator's error, in proportion to simulator.accuracy (3e-6; 1e-5: 8.6e-7).
       signal: momentum_balance_residual
       metric: max_abs
       threshold: 1.0e-6

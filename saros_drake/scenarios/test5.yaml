@@ -1,7 +1,7 @@
 # Test Plan 2.0, Test 5: turn on the satellite's control system again while
 # the manipulator pursues the (unreachable) target: cooperative motion.
 initial_state:
-  attitude: [0.17453292519943295, -0.08726646259971647, 0.2617993877991494]
+  attitude: {deg: [10, -5, 15]}
 scenario:
   name: test5
   description: "Test 5: control back on while the arm pursues the target; the attitude recovers"
@@ -10,7 +10,7 @@ scenario:
     - time: 0.0
       satellite_control: false
       robot: true
-      attitude_command: [0.17453292519943295, -0.08726646259971647, 0.2617993877991494]
+      attitude_command: {deg: [10, -5, 15]}
       target_position_W: [2.2, 1.6, 2.6]
       note: "Test 4: control off, robot on, target outside the workspace"
     - {time: 30.0, satellite_control: true, note: "control on again while the arm moves"}
@@ -70,7 +70,7 @@ scenario:
     - name: momentum balance
       description: "the attitude torque is the only external load: dh/dt = τ_act,W, to 1e-6 of the momentum the bodies carry"
       # Measured 1.2e-7 here (2.9e-7 at worst, test6_cooperative): the
-      # integrator's error, in proportion to plant.accuracy (3e-6; 1e-5: 8.6e-7).
+      # integrator's error, in proportion to simulator.accuracy (3e-6; 1e-5: 8.6e-7).
       signal: momentum_balance_residual
       metric: max_abs
       threshold: 1.0e-6

@@ -1,7 +1,7 @@
 # Test Plan 2.0, Test 6 (after Test 3, before Test 4): the target is inside
 # the workspace (the target satellite's handle); the arm reaches it and holds.
 initial_state:
-  attitude: [0.17453292519943295, -0.08726646259971647, 0.2617993877991494]
+  attitude: {deg: [10, -5, 15]}
 scenario:
   name: test6
   description: "Test 6: control on, robot on, the handle inside the workspace is reached and held"
@@ -10,7 +10,7 @@ scenario:
     - time: 0.0
       satellite_control: true
       robot: false
-      attitude_command: [0.17453292519943295, -0.08726646259971647, 0.2617993877991494]
+      attitude_command: {deg: [10, -5, 15]}
     - {time: 2.0, robot: true, note: "robot on, target: the handle"}
   criteria:
     - name: target reached
@@ -67,7 +67,7 @@ scenario:
     - name: momentum balance
       description: "the attitude torque is the only external load: dh/dt = τ_act,W, to 1e-6 of the momentum the bodies carry"
       # Measured 2.3e-7 here (2.9e-7 at worst, test6_cooperative): the
-      # integrator's error, in proportion to plant.accuracy (3e-6; 1e-5: 8.6e-7).
+      # integrator's error, in proportion to simulator.accuracy (3e-6; 1e-5: 8.6e-7).
       signal: momentum_balance_residual
       metric: max_abs
       threshold: 1.0e-6

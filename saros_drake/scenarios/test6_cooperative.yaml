@@ -5,7 +5,7 @@
 # Measured (drake 1.51.1): peak attitude error 1.3e-5 rad after the robot
 # is switched on, against 4.1e-3 rad for feedback alone (test6): 320x.
 initial_state:
-  attitude: [0.17453292519943295, -0.08726646259971647, 0.2617993877991494]
+  attitude: {deg: [10, -5, 15]}
 attitude_control:
   cooperative: true
 scenario:
@@ -17,7 +17,7 @@ scenario:
     - time: 0.0
       satellite_control: true
       robot: false
-      attitude_command: [0.17453292519943295, -0.08726646259971647, 0.2617993877991494]
+      attitude_command: {deg: [10, -5, 15]}
     - {time: 2.0, robot: true, note: "robot on, target: the handle"}
   criteria:
     - name: target reached
@@ -80,7 +80,7 @@ scenario:
     - name: momentum balance
       description: "the attitude torque is the only external load: dh/dt = τ_act,W, to 1e-6 of the momentum the bodies carry"
       # Measured 2.9e-7 here (2.9e-7 at worst, test6_cooperative): the
-      # integrator's error, in proportion to plant.accuracy (3e-6; 1e-5: 8.6e-7).
+      # integrator's error, in proportion to simulator.accuracy (3e-6; 1e-5: 8.6e-7).
       signal: momentum_balance_residual
       metric: max_abs
       threshold: 1.0e-6

@@ -34,8 +34,8 @@ CASES = [
     ),
     (
         "bad design value",
-        {"design": [{"path": "plant.accuracy", "values": [-1.0]}]},
-        ["plant.accuracy", "-1"],
+        {"design": [{"path": "simulator.accuracy", "values": [-1.0]}]},
+        ["simulator.accuracy", "-1"],
     ),
     (
         "invalid inertia",
