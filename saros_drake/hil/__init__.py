@@ -1,6 +1,6 @@
 """Hardware in the loop: saros_drake against DLR's EPOS 2.0 facility.
 
-``saros_drake.hil.wire`` is the wire format (version 1) of the UDP datagrams
+``saros_drake.hil.wire`` is the wire format (version 2) of the UDP datagrams
 exchanged with the facility; its module docstring is the one description of
 the layout. This package import stays light (standard library and numpy, no
 pydrake), so that tools outside the simulator can decode datagrams.

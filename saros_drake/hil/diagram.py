@@ -1,12 +1,13 @@
 """The HIL diagram: SAROS with the EPOS link, under the same port names."""
 
+import dataclasses
 import math
 import socket
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 
 from pydrake.geometry import Meshcat
-from pydrake.systems.framework import DiagramBuilder, InputPort, OutputPort
+from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import Adder, LogVectorOutput, PassThrough, VectorLogSink
 
 from saros_drake.config import ConfigError, SarosConfig
@@ -126,48 +127,21 @@ _LINK_FIELDS = ("epos_address", "interface", "listen_address", "peer", "key_file
 
 
 @dataclass(frozen=True)
-class HilSaros:
-    """What :func:`add_hil_saros` put into the builder: the SAROS systems
-    (``saros``) and the link's, with ``inputs``/``outputs`` under the same
-    names as :func:`saros_drake.diagram.add_saros` (plus HIL outputs)."""
+class HilSaros(Saros):
+    """What :func:`add_hil_saros` put into the builder: a :class:`Saros`
+    (the same systems and methods, so what runs a Saros runs this) whose
+    ``inputs``/``outputs`` are the HIL diagram's, under the names of
+    :func:`saros_drake.diagram.add_saros` (plus HIL outputs), and the link's
+    systems."""
 
-    saros: Saros
     receiver: EposReceiver
     supervisor: SafetySupervisor
     publisher: EposPublisher
-    inputs: dict[str, InputPort]
-    outputs: dict[str, OutputPort]
     #: The facility's target as the arm gets it (the receiver's output,
     #: predicted with ``hil.target_prediction``), every log period: the
     #: scenario's log has the sequencer's target_position_W, which a HIL
     #: run with ``hil.target_source: facility`` does not use.
     target_logger: VectorLogSink | None = None
-
-    # The scenario runner reads these from a Saros; delegate them.
-    @property
-    def config(self):
-        return self.saros.config
-
-    @property
-    def plant(self):
-        return self.saros.plant
-
-    @property
-    def handle_position_W(self):
-        return self.saros.handle_position_W
-
-    @property
-    def monitor(self):
-        return self.saros.monitor
-
-    def set_initial_state(self, root_context) -> None:
-        self.saros.set_initial_state(root_context)
-
-    def mass_properties(self, root_context):
-        return self.saros.mass_properties(root_context)
-
-    def set_mass_properties(self, root_context, M_BBo_B) -> None:
-        self.saros.set_mass_properties(root_context, M_BBo_B)
 
 
 def add_hil_saros(
@@ -251,13 +225,14 @@ def add_hil_saros(
         receiver.GetOutputPort("target_position_W"), builder, config.scenario.log_period
     )
     target_logger.set_name("facility target log")
+    # The Saros's own systems and handles, with the HIL diagram's ports.
+    systems = {f.name: getattr(saros, f.name) for f in dataclasses.fields(Saros)}
+    systems.update(inputs=inputs, outputs=outputs)
     return HilSaros(
-        saros=saros,
+        **systems,
         receiver=receiver,
         supervisor=supervisor,
         publisher=publisher,
-        inputs=inputs,
-        outputs=outputs,
         target_logger=target_logger,
     )
 

@@ -5,11 +5,13 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
+from pydrake.common.eigen_geometry import Quaternion
 from pydrake.common.value import AbstractValue
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.systems.framework import BasicVector, LeafSystem
 
 from saros_drake.config import HilConfig
+from saros_drake.hil.quaternion import rotation_angle, slerp
 from saros_drake.hil.sockets import UdpSender
 from saros_drake.hil.wire import ChaserState, Status, pack
 from saros_drake.kinematics import attitude_angles_unchecked, rotation_from_attitude_angles
@@ -152,17 +154,11 @@ class EposPublisher(LeafSystem):
             status |= Status.ACCELERATION_CLAMPED
         delta = (x[_V] + change) * self._period
         q_last = x[_Q]
-        dot = float(np.dot(q_last, q))
-        if dot < 0.0:  # the same rotation, the nearer hemisphere
-            q, dot = -q, -dot
-        angle = 2.0 * math.acos(min(1.0, dot))
+        if np.dot(q_last, q) < 0.0:  # the same rotation, the nearer hemisphere
+            q = -q
+        angle = rotation_angle(q_last, q)
         if angle > self._turn:
-            fraction = self._turn / angle
-            half = angle / 2.0
-            q = (math.sin((1 - fraction) * half) * q_last + math.sin(fraction * half) * q) / (
-                math.sin(half)
-            )
-            q /= np.linalg.norm(q)
+            q = slerp(q_last, q, self._turn / angle)
             status |= Status.SPEED_CLAMPED
         if status & Status.SPEED_CLAMPED:
             x[_COUNTS.start + 1] += 1
@@ -180,7 +176,7 @@ class EposPublisher(LeafSystem):
     def _send(self, context):
         x = self._command(context)
         quaternion = x[_Q]
-        R_FS = _quaternion_matrix(quaternion)
+        R_FS = RotationMatrix(Quaternion(quaternion)).matrix()
         w = self._rate.Eval(context)
         status = Status(int(x[_STATUS])) | Status(int(self._status.Eval(context)[0]))
         status |= self._link_flags.flags
@@ -200,14 +196,3 @@ class EposPublisher(LeafSystem):
             status=status,
         )
         self._sender.send(pack(message))
-
-
-def _quaternion_matrix(wxyz) -> np.ndarray:
-    w, x, y, z = wxyz
-    return np.array(
-        [
-            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
-        ]
-    )

@@ -11,8 +11,9 @@ function of the state, the datagram, its sender and the wall clock):
 4. the message type: a target state, else ``wrong_message``;
 5. the facility: the target point inside the target robot's workspace box,
    else ``outside_workspace``;
-6. the sequence number against an anti-replay window of 64 (``duplicate``,
-   ``out_of_order``); a number more than 64 ahead of the newest or behind
+6. the sequence number against an anti-replay window of 64
+   (``saros_drake.hil.sequence``): ``duplicate``, ``out_of_order``; a
+   number more than 64 ahead of the newest or behind
    the window is a jump (a restarted facility, or someone else's frame): it
    is accepted only as the third of three consecutive numbers whose send
    times increase and whose points are consistent with each other, and
@@ -56,6 +57,8 @@ from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import LeafSystem
 
 from saros_drake.config import HilConfig
+from saros_drake.hil import sequence as sequence_window
+from saros_drake.hil import wire
 from saros_drake.hil.auth import SignatureError, fresh, verify
 from saros_drake.hil.wire import (
     VERSION,
@@ -64,7 +67,6 @@ from saros_drake.hil.wire import (
     TargetState,
     WireError,
     next_sequence,
-    sequence_delta,
     unpack,
 )
 from saros_drake.kinematics import rotation_from_attitude_angles
@@ -72,16 +74,12 @@ from saros_drake.kinematics import rotation_from_attitude_angles
 #: Every way a datagram is rejected, in the order of the ``rejections``
 #: output: the sender, the signature, the wire format's own kinds, then the
 #: content (type, workspace), the anti-replay window and the motion.
+#: The wire's kinds come from its error classes (``wire.REJECTION_KINDS``);
+#: the order is the record's verdict codes, so a kind is only ever appended.
 REJECTION_KINDS = (
     "foreign",
-    "signature",
-    "size",
-    "magic",
-    "version",
-    "type",
-    "crc",
-    "non_finite",
-    "field",
+    SignatureError.kind,
+    *wire.REJECTION_KINDS,
     "wrong_message",
     "outside_workspace",
     "duplicate",
@@ -272,27 +270,26 @@ def judge(state: ReceiverState, rules: LinkRules, datagram, address, now: float,
         return "outside_workspace"
     sequence, send_time = message.sequence, message.send_time
     keyed = rules.key is not None
-    if state.newest is None:
+    where, n = sequence_window.locate(state.newest, sequence, REPLAY_WINDOW)
+    if where == "first":
         if keyed and not fresh(stamp, wall):
             return "replayed"
         return _accept(state, message, stamp, now, all_seen=True)
-    age = sequence_delta(state.newest, sequence)
-    if 0 <= age < REPLAY_WINDOW:  # not newer, inside the window
-        if state.seen >> age & 1:
+    if where == "behind":
+        if sequence_window.arrived(state.seen, n):
             return "duplicate"
         # Late, not lost: counted once as out of order, and marked seen so
         # that a copy of it is a duplicate.
-        state.seen |= 1 << age
+        state.seen = sequence_window.mark(state.seen, n)
         state.lost -= 1
         return "out_of_order"
     if keyed and stamp <= state.stamp:
         return "replayed"
-    ahead = -age
-    if 0 < ahead <= REPLAY_WINDOW:
+    if where == "ahead":
         if not _plausible(p_FT, send_time, state.p_FT, state.send_time, rules.max_speed):
             return "too_fast"
-        state.lost += ahead - 1
-        state.seen = ((state.seen << ahead) | 1) & ((1 << REPLAY_WINDOW) - 1)
+        state.lost += n - 1
+        state.seen = sequence_window.advance(state.seen, n, REPLAY_WINDOW)
         return _accept(state, message, stamp, now)
     # A jump: the window moves only at the end of a consistent run.
     previous = state.candidate
@@ -318,7 +315,7 @@ def _accept(state, message: TargetState, stamp: int, now: float, *, all_seen=Fal
         # A stream's first number (or the first after a jump): the numbers
         # before it belong to no stream we know, so none of them counts as
         # lost or out of order later.
-        state.seen = (1 << REPLAY_WINDOW) - 1
+        state.seen = sequence_window.full(REPLAY_WINDOW)
         state.velocity_F = np.zeros(3)
         state.velocity_samples = 0
     else:

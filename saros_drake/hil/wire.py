@@ -124,8 +124,6 @@ TARGET_STATE_SIZE = 136
 SEQUENCE_MODULUS = 2**32
 #: |‖q‖ − 1| allowed for a quaternion on the wire.
 QUATERNION_NORM_TOLERANCE = 1e-6
-#: The ``kind`` of every rejection ``unpack`` can raise, in check order.
-REJECTION_KINDS = ("size", "magic", "version", "type", "crc", "field", "non_finite")
 
 
 class MessageType(enum.IntEnum):
@@ -208,6 +206,21 @@ class NonFiniteError(FieldError):
     """A NaN or infinity in a float field (``field`` names the element)."""
 
     kind = "non_finite"
+
+
+#: The ``kind`` of every rejection ``unpack`` can raise, in the order it
+#: checks (floats are checked finite before any other field rule). Receivers
+#: count by these names; the classes above are where they are defined.
+_CHECKED_IN_ORDER = (
+    SizeError,
+    MagicError,
+    VersionError,
+    MessageTypeError,
+    CrcError,
+    NonFiniteError,
+    FieldError,
+)
+REJECTION_KINDS = tuple(error.kind for error in _CHECKED_IN_ORDER)
 
 
 # --------------------------------------------------------------------------

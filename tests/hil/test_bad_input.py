@@ -126,6 +126,7 @@ def test_bad_input_exits_2_with_one_line_naming_it(argv, named, saros, tmp_path)
     assert took < RETURN_WITHIN, f"{took:.1f} s"
     assert not readable  # nothing was sent
     assert not (tmp_path / "epos_mock_log.csv").exists()  # nor written
+    assert not (tmp_path / "runs").exists()  # no run folder made for a refused command
 
 
 def test_every_option_has_a_case(saros):

@@ -20,6 +20,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from pydrake.common.eigen_geometry import Quaternion
+from pydrake.math import RotationMatrix
 
 from saros_drake.hil import epos_mock
 from saros_drake.hil.auth import Signer, load_key, verify
@@ -100,12 +102,10 @@ def _vector(row: dict, prefix: str, axes: str) -> np.ndarray:
 
 
 def _quaternion_angle(q0: np.ndarray, q1: np.ndarray) -> float:
-    """The rotation angle between two unit quaternions, accurate for small angles."""
-    w0, v0 = q0[0], q0[1:]
-    w1, v1 = q1[0], q1[1:]
-    w = w0 * w1 + v0 @ v1  # the relative rotation conj(q0)·q1
-    v = w0 * v1 - w1 * v0 - np.cross(v0, v1)
-    return 2.0 * math.atan2(np.linalg.norm(v), abs(w))
+    """The rotation angle between two unit quaternions (pydrake's, not the
+    emulator's own helper)."""
+    R_01 = RotationMatrix(Quaternion(q0)).InvertAndCompose(RotationMatrix(Quaternion(q1)))
+    return R_01.ToAngleAxis().angle()
 
 
 def _chaser(sequence: int, p_FS, quaternion_FS, *, robot=True) -> ChaserState:
@@ -810,6 +810,24 @@ def test_main_in_process_with_a_csv_target_script(tmp_path, capsys):
     y = [m.p_FT[1] for m in messages]
     assert np.allclose(y, [min(0.5, 10 * n / 100) for n in range(10)], rtol=0, atol=1e-12)
     assert all(m.p_FT[0] == 2.0 and m.p_FT[2] == 1.0 for m in messages)
+
+
+def test_without_log_it_writes_into_a_new_run_folder(tmp_path, saros):
+    """``saros epos-mock`` as the README types it, but for its port and
+    duration: the log goes into runs/epos-mock-<timestamp>/, which the
+    startup line names, and nothing into the current directory."""
+    command = [*saros, "epos-mock", "--listen", f"{LOCALHOST}:0", "--duration", "0.05"]
+    runs = [subprocess.run(command, cwd=tmp_path, capture_output=True, text=True, timeout=30)]
+    runs.append(subprocess.run(command, cwd=tmp_path, capture_output=True, text=True, timeout=30))
+    assert [run.returncode for run in runs] == [0, 0], runs[0].stderr + runs[1].stderr
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["runs"]
+    folders = sorted((tmp_path / "runs").iterdir())
+    assert len(folders) == 2  # one each, also when started in the same second
+    for run in runs:
+        logged = run.stderr.splitlines()[0].rpartition(", log ")[2]
+        assert Path(logged).parent.name.startswith("epos-mock-")
+        assert (tmp_path / logged).parent in folders
+        assert (tmp_path / logged).read_text().splitlines() == [",".join(LOG_COLUMNS)]
 
 
 # --------------------------------------------------------------------------

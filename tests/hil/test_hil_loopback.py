@@ -164,7 +164,11 @@ def test_the_readme_commands_reach_the_target(tmp_path, saros):
     assert hil.returncode == 0, hil.stdout + hil.stderr
     assert "pass target reached" in hil.stdout and "PASS: outputs in" in hil.stdout
     assert "OPEN LOOP" not in hil.stderr
-    assert (tmp_path / "epos_mock_log.csv").stat().st_size > 0
+    # The emulator's log went into a run folder of its own, not into the
+    # current directory.
+    (log,) = (tmp_path / "runs").glob("epos-mock-*/epos_mock_log.csv")
+    assert log.stat().st_size > 0
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["run", "runs"]
 
 
 def test_sigint_stops_a_hil_run_at_the_next_cycle_with_its_files(tmp_path, saros, epos_mock):
