@@ -13,6 +13,7 @@ import argparse
 import contextlib
 import functools
 import os
+import select
 import signal
 import sys
 import time
@@ -159,6 +160,9 @@ _duration = cli_args.duration
 #: The slowest pacing --realtime-rate takes (0 aside): slower, a 320 s scenario
 #: would take more than 3 days of wall time.
 MIN_REALTIME_RATE = 1e-3
+#: saros run --meshcat's pacing unless --realtime-rate is given: a run
+#: drawn as fast as possible is over before a browser has connected.
+MESHCAT_REALTIME_RATE = 1.0
 
 
 def _realtime_rate(text: str) -> float:
@@ -245,11 +249,18 @@ def _run(args, interruption: Interruption) -> int:
         print(f"saros run: error: {error}", file=sys.stderr)
         return EXIT_BAD_INPUT
     meshcat = None
+    realtime_rate = args.realtime_rate
     if args.meshcat:
         from saros_drake.visualization import start_meshcat
 
+        # The run's one server: it draws the run live, then holds the replay.
         meshcat = start_meshcat()
-        print(f"Meshcat: {meshcat.web_url()}")
+        if realtime_rate is None:
+            realtime_rate = MESHCAT_REALTIME_RATE
+        pace = f"paced at {realtime_rate:g}x real time" if realtime_rate else "not paced"
+        print(f"Meshcat: {meshcat.web_url()} ({pace})", flush=True)
+    if realtime_rate is None:
+        realtime_rate = 0.0
     if interruption.signum is not None:
         print(
             f"saros run: {interruption.reason()} before the run started: nothing written",
@@ -267,7 +278,7 @@ def _run(args, interruption: Interruption) -> int:
     try:
         result = run_scenario(
             config,
-            realtime_rate=args.realtime_rate,
+            realtime_rate=realtime_rate,
             meshcat=meshcat,
             progress=progress,
             stop=interruption.reason,
@@ -277,7 +288,11 @@ def _run(args, interruption: Interruption) -> int:
         if args.dpi is not None:
             figure_options["dpi"] = args.dpi
         files = write_run_files(
-            result, out_dir, replay=not args.no_replay, figure_options=figure_options
+            result,
+            out_dir,
+            replay=not args.no_replay,
+            figure_options=figure_options,
+            meshcat=meshcat,
         )
     except KeyboardInterrupt:
         with contextlib.suppress(OSError):
@@ -296,9 +311,37 @@ def _run(args, interruption: Interruption) -> int:
         print(f"  replay:   {files['replay']} (open in a browser, no server needed)")
     figures = sorted(path.name for path in files.values() if path.suffix[1:] in args.format)
     print(f"  figures:  {', '.join(figures)}")
+    if meshcat is not None:
+        _keep_meshcat(meshcat, files.get("replay"), interruption)
     if interruption.signum is not None and not result.stopped:
         print(f"{interruption.reason()} came after the simulation's end: the run is complete")
     return _exit_code(result, interruption)
+
+
+def _keep_meshcat(meshcat, replay: Path | None, interruption: Interruption) -> None:
+    """After ``saros run --meshcat``: the server stays up until Enter (or a
+    signal) when stdin is a terminal; otherwise one line says where the
+    recording is, and the server closes with the command."""
+    if replay is None:
+        # --no-replay: the run's own recording (the live drawing) instead.
+        meshcat.PublishRecording()
+        kept = "the run's recording (Animations panel)"
+    else:
+        kept = f"the replay (the same as {replay.name})"
+    if interruption.signum is not None:
+        return  # stopped by a signal: no waiting
+    if not (sys.stdin is not None and sys.stdin.isatty()):
+        where = f"in {replay}" if replay is not None else "not kept (--no-replay)"
+        print(f"Meshcat closes with saros run (stdin is not a terminal): the recording is {where}")
+        return
+    print(f"Meshcat: {meshcat.web_url()} shows {kept}; press Enter to close it", flush=True)
+    # select with a timeout rather than input(): a signal's handler only
+    # records it (Interruption), so the wait polls for one.
+    while interruption.signum is None:
+        readable, _, _ = select.select([sys.stdin], [], [], 0.25)
+        if readable:
+            sys.stdin.readline()
+            return
 
 
 def _run_dir(args, scenario_name: str) -> Path | None:
@@ -585,14 +628,19 @@ def build_parser() -> argparse.ArgumentParser:
     )
     run.add_argument("--force", action="store_true", help=_FORCE_HELP)
     run.add_argument(
-        "--meshcat", action="store_true", help="show the run live in Meshcat (localhost)"
+        "--meshcat",
+        action="store_true",
+        help="show the run live in one Meshcat server (localhost), paced at real time "
+        "unless --realtime-rate says otherwise; the server then shows the replay and, "
+        "when stdin is a terminal, stays up until Enter",
     )
     run.add_argument(
         "--realtime-rate",
         type=_realtime_rate,
-        default=0.0,
+        default=None,
         metavar="R",
-        help="pace the simulation at R times wall time (default 0: as fast as possible)",
+        help="pace the simulation at R times wall time (default 0: as fast as possible; "
+        f"{MESHCAT_REALTIME_RATE:g} with --meshcat)",
     )
     run.add_argument("--no-replay", action="store_true", help="do not write replay.html")
     run.add_argument(

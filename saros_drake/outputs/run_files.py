@@ -154,10 +154,13 @@ def write_run_files(
     extras: ProtocolExtras | None = None,
     more_files: Callable[[Path], dict[str, Path]] | None = None,
     figure_options: dict | None = None,
+    meshcat=None,
 ) -> dict[str, Path]:
     """Writes the run's files into ``out_dir`` (created if missing).
 
     Args:
+        meshcat: draw the replay into this Meshcat (``saros run --meshcat``'s
+            live one, which then shows the replay) rather than a new one.
         more_files: writes files beyond the result's into the folder it is
             given and returns label -> path of each (``saros hil``'s
             timing.csv); they are renamed into ``out_dir`` with the others.
@@ -195,7 +198,7 @@ def write_run_files(
         if replay:
             from saros_drake.outputs.replay import write_replay
 
-            place("replay", write_replay(result, staging / REPLAY_FILE))
+            place("replay", write_replay(result, staging / REPLAY_FILE, meshcat=meshcat))
         if more_files is not None:
             for label, path in more_files(staging).items():
                 place(label, path)
