@@ -15,7 +15,7 @@ from pathlib import Path
 import pytest
 
 TIERS = {
-    "realtime": ("hil/test_hil_loopback.py", "hil/test_epos_mock.py"),
+    "realtime": ("hil/test_hil_loopback.py", "hil/test_epos_mock.py", "test_meshcat.py"),
     "notebook": ("test_notebooks.py",),
     "browser": ("test_browser_replay.py",),
     "slow": (
