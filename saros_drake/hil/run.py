@@ -117,6 +117,9 @@ def hil_config(
             setattr(config.hil, name, value)
     if duration is not None:
         config = shortened(config, duration)
+    # saros hil paces itself, to the facility's cycle: Drake's pacing on top
+    # would only make advances late.
+    config.simulator.target_realtime_rate = 0.0
     config = resolve_scenario(config)  # validates the overrides
     check_criteria_signals(config)
     return config

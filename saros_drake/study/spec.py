@@ -332,6 +332,8 @@ def study_from_data(data, *, source: str = "study", directory: Path | None = Non
     try:
         config = apply_overrides(config, overrides, f"{source}: set")
         config = checked_config(config, duration)
+        # A study's runs go as fast as they can, whatever the base paces at.
+        config.simulator.target_realtime_rate = 0.0
     except ConfigError as error:
         raise ConfigError(str(error)) from None
     base = config_data(config)

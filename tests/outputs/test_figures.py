@@ -317,7 +317,7 @@ def test_saros_run_refuses_bad_figure_options_naming_them(tmp_path, option, valu
     assert run.returncode == 2
     assert "Traceback" not in run.stderr and "running" not in run.stdout
     (line,) = run.stderr.strip().splitlines()
-    assert f"argument {option}: {message}" in line
+    assert line.startswith("saros run: error: ") and f"{option}: {message}" in line
     assert not (tmp_path / "out").exists()
 
 
