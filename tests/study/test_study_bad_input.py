@@ -8,6 +8,7 @@ from pathlib import Path
 
 import pytest
 import yaml
+from study_helpers import study_command
 
 SAROS = Path(sys.executable).with_name("saros")
 
@@ -145,7 +146,7 @@ def test_an_out_folder_of_another_study_is_refused(tmp_path):
     path.write_text(yaml.safe_dump({**GOOD, "runs": 1}, sort_keys=False))
     out = tmp_path / "out"
     first = subprocess.run(
-        [str(SAROS), "study", str(path), "--out", str(out), "--workers", "1", "--no-progress"],
+        study_command(path, out, "--workers", "1"),
         capture_output=True,
         text=True,
         timeout=120,

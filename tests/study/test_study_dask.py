@@ -8,11 +8,11 @@ import signal
 import socket
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
 import yaml
+from study_helpers import study_command, wait_for_rows
 
 from saros_drake.study import DaskCluster, LocalPool, load_study, run_study
 
@@ -154,16 +154,7 @@ def test_dask_scheduler_and_workers_give_the_same_table(study, cluster, tmp_path
     path, local = study
     out = tmp_path / "remote"
     done = subprocess.run(
-        [
-            str(SAROS),
-            "study",
-            str(path),
-            "--scheduler",
-            cluster.address,
-            "--out",
-            str(out),
-            "--no-progress",
-        ],
+        study_command(path, out, "--scheduler", cluster.address),
         capture_output=True,
         text=True,
         timeout=600,
@@ -177,26 +168,13 @@ def test_a_dask_worker_killed_mid_study_is_survived(study, cluster, tmp_path):
     path, local = study
     out = tmp_path / "killed"
     process = subprocess.Popen(
-        [
-            str(SAROS),
-            "study",
-            str(path),
-            "--scheduler",
-            cluster.address,
-            "--out",
-            str(out),
-            "--no-progress",
-        ],
+        study_command(path, out, "--scheduler", cluster.address),
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
     )
     table = out / "results.csv"
-    deadline = time.monotonic() + 300
-    while time.monotonic() < deadline:
-        if table.exists() and table.read_text().count("\n") >= 3:
-            break
-        time.sleep(0.05)
+    wait_for_rows(table, 2)
     cluster.workers[0].send_signal(signal.SIGKILL)
     stdout, stderr = process.communicate(timeout=600)
     assert process.returncode == 0, stderr

@@ -6,13 +6,13 @@ import os
 import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
 import pyarrow.parquet as pq
 import pytest
 import yaml
+from study_helpers import study_command, wait_for_rows
 
 from saros_drake.config import apply_overrides
 from saros_drake.scenarios import advance_batches, build_scenario_diagram, run_scenario, simulate
@@ -233,25 +233,12 @@ def test_sigkill_and_rerun_keeps_every_run_once(tmp_path):
     table has every run exactly once, the rows from before unchanged."""
     study = write_study(tmp_path, "kill", **{**MONTE_CARLO, "runs": 10})
     out = tmp_path / "out"
-    command = [
-        str(SAROS),
-        "study",
-        str(study),
-        "--out",
-        str(out),
-        "--workers",
-        "2",
-        "--no-progress",
-    ]
+    command = study_command(study, out, "--workers", "2")
     process = subprocess.Popen(
         command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True
     )
     csv_path = out / "results.csv"
-    deadline = time.monotonic() + 180
-    while time.monotonic() < deadline:
-        if csv_path.exists() and csv_path.read_text().count("\n") >= 5:  # header + 4 rows
-            break
-        time.sleep(0.05)
+    wait_for_rows(csv_path, 4)
     os.killpg(process.pid, signal.SIGKILL)  # the study and its workers, at once
     process.wait(timeout=30)
     before = read_table(out)
@@ -270,17 +257,13 @@ def test_a_worker_killed_mid_run_is_replaced_and_its_run_retried(tmp_path):
     study = write_study(tmp_path, "die", **{**MONTE_CARLO, "runs": 8})
     out = tmp_path / "out"
     process = subprocess.Popen(
-        [str(SAROS), "study", str(study), "--out", str(out), "--workers", "2", "--no-progress"],
+        study_command(study, out, "--workers", "2"),
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
     )
     csv_path = out / "results.csv"
-    deadline = time.monotonic() + 180
-    while time.monotonic() < deadline:
-        if csv_path.exists() and csv_path.read_text().count("\n") >= 3:
-            break
-        time.sleep(0.05)
+    wait_for_rows(csv_path, 2)
     children = _children(process.pid)
     assert len(children) == 2, children
     os.kill(children[0], signal.SIGKILL)
@@ -309,23 +292,10 @@ def _children(pid: int) -> list[int]:
 def test_ctrl_c_stops_after_the_runs_in_flight(tmp_path):
     study = write_study(tmp_path, "stop", **{**MONTE_CARLO, "runs": 20})
     out = tmp_path / "out"
-    command = [
-        str(SAROS),
-        "study",
-        str(study),
-        "--out",
-        str(out),
-        "--workers",
-        "2",
-        "--no-progress",
-    ]
+    command = study_command(study, out, "--workers", "2")
     process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     csv_path = out / "results.csv"
-    deadline = time.monotonic() + 180
-    while time.monotonic() < deadline:
-        if csv_path.exists() and csv_path.read_text().count("\n") >= 3:
-            break
-        time.sleep(0.05)
+    wait_for_rows(csv_path, 2)
     process.send_signal(signal.SIGINT)
     stdout, stderr = process.communicate(timeout=120)
     assert process.returncode == 130, stderr

@@ -8,11 +8,11 @@ import shlex
 import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
 import yaml
+from study_helpers import study_command, wait_for_rows
 
 from saros_drake.scenarios import run_scenario
 from saros_drake.study import LocalPool, load_study, run_study
@@ -95,16 +95,12 @@ def test_the_pareto_set_dominates_the_shipped_design(tmp_path):
 def test_a_killed_search_continues(tmp_path):
     path = _write(tmp_path, trials=12)
     out = tmp_path / "out"
-    command = [str(SAROS), "study", str(path), "--out", str(out), "--workers", "2", "--no-progress"]
+    command = study_command(path, out, "--workers", "2")
     process = subprocess.Popen(
         command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True
     )
     table = out / "results.csv"
-    deadline = time.monotonic() + 240
-    while time.monotonic() < deadline:
-        if table.exists() and table.read_text().count("\n") >= 4:
-            break
-        time.sleep(0.05)
+    wait_for_rows(table, 3)
     os.killpg(process.pid, signal.SIGKILL)
     process.wait(timeout=30)
     done = subprocess.run(command, capture_output=True, text=True, timeout=600)
@@ -141,7 +137,7 @@ def test_rerun_writes_the_runs_outputs(tmp_path):
     )
     out = tmp_path / "out"
     first = subprocess.run(
-        [str(SAROS), "study", str(path), "--out", str(out), "--workers", "1", "--no-progress"],
+        study_command(path, out, "--workers", "1"),
         capture_output=True,
         text=True,
         timeout=300,
