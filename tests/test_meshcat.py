@@ -141,7 +141,9 @@ def test_meshcat_serves_one_server_paced_and_kept_until_enter(tmp_path):
         # Paced at real time by default: the wall clock cannot be behind
         # the simulated clock (a busy machine only makes it slower).
         factor = float(re.search(r"\(([0-9.e+-]+)x real time\)", text).group(1))
-        assert factor <= 1.0 + 1e-3, text
+        # Paced: about 1x (Drake's pacing lets a step end a little ahead of
+        # the wall clock: 1.002x measured on drake 1.58); unpaced it was 56x.
+        assert factor <= 1.1, text
         assert "(paced at 1x real time)" in text
         os.write(terminal, b"\n")
         assert process.wait(timeout=TIMEOUT) in (0, 1), text
