@@ -138,8 +138,7 @@ def test_meshcat_serves_one_server_paced_and_kept_until_enter(tmp_path):
         assert _listening_ports(process.pid) == {port}
         with urllib.request.urlopen(f"{url}/download", timeout=60) as page:
             assert page.read() == (out / "replay.html").read_bytes()
-        # Paced at real time by default: the wall clock cannot be behind
-        # the simulated clock (a busy machine only makes it slower).
+        # Paced at real time by default (a busy machine only makes it slower).
         factor = float(re.search(r"\(([0-9.e+-]+)x real time\)", text).group(1))
         # Paced: about 1x (Drake's pacing lets a step end a little ahead of
         # the wall clock: 1.002x measured on drake 1.58); unpaced it was 56x.
