@@ -33,6 +33,8 @@ TIERS = {
         "study/test_study_dask.py",
         "study/test_study_optimize.py",
         "study/test_study_bad_input.py",
+        "outputs/test_figures.py",
+        "test_run_folders.py",
     ),
 }
 _TESTS = Path(__file__).resolve().parent
