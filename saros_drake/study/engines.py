@@ -127,8 +127,6 @@ class LocalPool:
     stay for the next ``run`` (an ``optimize`` study's next generation)
     until :meth:`close` (``run_study`` closes the engine it ran on)."""
 
-    name = "local pool"
-
     def __init__(self, workers: int | None = None):
         count = (os.cpu_count() or 1) if workers is None else workers
         if isinstance(count, bool) or not isinstance(count, int) or count < 1:
@@ -248,8 +246,6 @@ class DaskCluster:
     DASK_DISTRIBUTED__SCHEDULER__ALLOWED_FAILURES=1 for this pool's
     "retry once") the run is recorded as failed.
     """
-
-    name = "dask"
 
     def __init__(self, address=None, *, client=None, timeout: float = 10.0):
         try:
