@@ -85,8 +85,12 @@ CASES = [
     _case(["run", "test1", *NO_REPLAY, "--out=/proc/saros-x"], "--out", "/proc/saros-x"),
     _case(["run", "test1", *NO_REPLAY, "--out=@RUN"], "--out", "--force"),
     _case(["run", "test1", *NO_REPLAY, "--set=nosuch.field=1"], "--set", "nosuch"),
-    _case(["run", "test1", *NO_REPLAY, "--set=plant.accuracy=nan"], "--set", "plant.accuracy"),
-    _case(["run", "test1", *NO_REPLAY, "--set=plant.accuracy=1e9"], "--set", "plant.accuracy"),
+    _case(
+        ["run", "test1", *NO_REPLAY, "--set=simulator.accuracy=nan"], "--set", "simulator.accuracy"
+    ),
+    _case(
+        ["run", "test1", *NO_REPLAY, "--set=simulator.accuracy=1e9"], "--set", "simulator.accuracy"
+    ),
     _case(["run", "test1", *NO_REPLAY, "--set=x"], "--set", "'x'"),
     _case(
         ["run", "test1", *NO_REPLAY, "--set=scenario.duration=1e400"], "--set", "scenario.duration"
