@@ -54,6 +54,7 @@ floor(t * fps)).
 
 from __future__ import annotations
 
+import gc
 import math
 import numbers
 from collections.abc import Mapping
@@ -279,7 +280,22 @@ def write_replay(
     config = getattr(result, "config", None)
     if not isinstance(config, SarosConfig):
         raise ValueError(f"result.config must be a SarosConfig, got {type(config).__name__}")
+    html = _replay_html(config, time, plant_state, p_WE, p_WT, rate, meshcat)
+    # Drake's Meshcat must be destroyed on the thread that made it (its
+    # destructor aborts the process elsewhere), and the replay diagram holds
+    # ours in reference cycles: left to the collector, it could be destroyed
+    # in whichever thread collects next (a Dask client's, an emulator's).
+    # Collected here, on this thread, now that nothing else refers to it.
+    gc.collect()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(html, encoding="utf-8")
+    return path
 
+
+def _replay_html(config, time, plant_state, p_WE, p_WT, rate, meshcat) -> str:
+    """The replay page of a checked log, drawn into ``meshcat`` (None: a
+    new one of its own)."""
     # The plant first: a log that does not fit it fails before any Meshcat
     # is touched.
     builder = DiagramBuilder()
@@ -364,8 +380,4 @@ def write_replay(
     recording.set_clamp_when_finished(True)
     meshcat.PublishRecording()
 
-    html = meshcat.StaticHtml()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(html, encoding="utf-8")
-    return path
+    return meshcat.StaticHtml()

@@ -10,6 +10,7 @@ the run's row says "failed" and why.
 """
 
 import collections
+import gc
 import os
 import signal
 import subprocess
@@ -293,6 +294,12 @@ class DaskCluster:
 
         if not cases:
             return
+        # A client in this process (a LocalCluster's, a notebook's) runs
+        # Dask's event loop in threads of its own, where a garbage
+        # collection may destroy this thread's objects: a Meshcat left in a
+        # reference cycle then aborts the process (Drake checks its thread).
+        # What is garbage now is collected here.
+        gc.collect()
         client = self.client
         (spec_future,) = client.scatter([spec], broadcast=True, hash=False)
         width = max(2 * len(client.scheduler_info().get("workers", {})), 2)

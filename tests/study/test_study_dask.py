@@ -3,6 +3,7 @@
 for bit in every objective; a worker killed mid-study is survived."""
 
 import csv
+import gc
 import os
 import signal
 import socket
@@ -67,6 +68,11 @@ def test_local_cluster_gives_the_local_pools_table(study, tmp_path):
 
     path, local = study
     assert len(local) == 10 and all(row["status"] == "ok" for row in local.values())
+    # A LocalCluster runs its scheduler in threads of this process, and a
+    # garbage collection there would destroy what earlier tests left in
+    # reference cycles: a Meshcat, whose destructor aborts the process off
+    # the thread that made it (seen once in CI). Collected here, first.
+    gc.collect()
     with (
         LocalCluster(
             n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
