@@ -5,10 +5,8 @@ import math
 import numpy as np
 
 from saros_drake.config import Criterion
+from saros_drake.scenarios.criteria import TIME_TOLERANCE, evaluate_criterion
 from saros_drake.study.spec import Objective
-
-# Simulated times this close count as the same (the scenarios' tolerance).
-_TOLERANCE = 1e-9
 
 
 def measure(objective: Objective, result) -> float:
@@ -17,7 +15,7 @@ def measure(objective: Objective, result) -> float:
     time_s = log["time"]
     duration = result.config.scenario.duration
     end = duration if objective.end is None else objective.end
-    window = (time_s >= objective.start - _TOLERANCE) & (time_s <= end + _TOLERANCE)
+    window = (time_s >= objective.start - TIME_TOLERANCE) & (time_s <= end + TIME_TOLERANCE)
     kind = objective.kind
     if kind == "peak_attitude_error":
         error = log["attitude_angles"][window] - log["attitude_command"][window]
@@ -36,8 +34,6 @@ def measure(objective: Objective, result) -> float:
         if above[-1] == len(time_s) - 1:
             return float(result.sim_time)  # never settles: the run's end
         return float(time_s[above[-1] + 1])
-    from saros_drake.scenarios import evaluate_criterion
-
     criterion = Criterion(
         name=objective.name,
         signal=objective.signal,

@@ -65,11 +65,11 @@ def design_from_params(spec: StudySpec, params: dict) -> dict:
 def base_params(spec: StudySpec) -> dict | None:
     """The base config's design as the sampler's parameters, or None when
     the design space does not hold it (then the search starts without it)."""
-    from saros_drake.study.spec import _get_path
+    from saros_drake.study.spec import config_value
 
     params = {}
     for variable in spec.design:
-        current = _get_path(spec.base, variable.path)
+        current = config_value(spec.base, variable.path)
         if variable.relative:
             value = 1.0
         elif isinstance(current, list):

@@ -238,7 +238,7 @@ class StudySpec:
         overrides = []
         for variable in self.design:
             value = _plain(values[variable.path])
-            current = _get_path(base, variable.path)
+            current = config_value(base, variable.path)
             if variable.relative:
                 value = (
                     [float(value) * float(item) for item in current]
@@ -267,7 +267,10 @@ def _plain(value):
     return value
 
 
-def _get_path(data: dict, path: str):
+def config_value(data: dict, path: str):
+    """The value at a dotted config ``path`` (``criteria[0].threshold``) of a
+    config's YAML data (``config_data``); KeyError, IndexError or TypeError
+    when there is none."""
     node = data
     for step in path.split("."):
         key, _, rest = step.partition("[")
@@ -463,7 +466,7 @@ def _check_path(path, where: str, config: SarosConfig, source: str):
     if not isinstance(path, str) or not path:
         raise ConfigError(f"{source}: {where}: a config field's path, got {short_repr(path)}")
     try:
-        return _get_path(config_data(config), path)
+        return config_value(config_data(config), path)
     except (KeyError, IndexError, TypeError, ValueError):
         pass
     try:
@@ -629,7 +632,7 @@ def _check_dispersion_bounds(
                     f"inertia invalid ({error}); narrow the dispersion"
                 ) from None
     if dispersion.kind == "field":
-        current = _get_path(config_data(config), dispersion.target)
+        current = config_value(config_data(config), dispersion.target)
         for extreme in (low, high):
             values = np.atleast_1d(np.asarray(current, dtype=float))
             values = values * (1.0 + extreme) if dispersion.relative else values + extreme

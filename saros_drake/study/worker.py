@@ -16,7 +16,7 @@ import traceback
 from saros_drake.config import ConfigError, apply_overrides, yaml_flow
 from saros_drake.study import dispersions as dispersion_draws
 from saros_drake.study.objectives import measure
-from saros_drake.study.spec import StudySpec, _get_path
+from saros_drake.study.spec import StudySpec, config_value
 
 #: Diagrams a worker keeps (the most recently used).
 _CACHE_SIZE = 4
@@ -37,7 +37,7 @@ def run_overrides(spec: StudySpec, case: dict) -> tuple[tuple[str, ...], dict]:
     for dispersion in spec.dispersions:
         if dispersion.kind == "field" and not dispersion.in_context:
             value = dispersion_draws.field_value(
-                dispersion, _get_path(spec.base, dispersion.target), draws[dispersion.label]
+                dispersion, config_value(spec.base, dispersion.target), draws[dispersion.label]
             )
             overrides.append(f"{dispersion.target}={yaml_flow(value)}")
     return tuple(overrides), draws
