@@ -5,54 +5,70 @@ returns the ports below; ``make_saros_diagram(config)`` returns a Diagram that
 exports them under the same names. A scenario run wires the sequencer to the
 inputs; a larger GNC diagram wires its own systems instead.
 
-Exported ports (the stable API; sizes, units, frames):
+Exported ports (the stable API; sizes, units, frames), as declared in
+saros_drake.signals (``python -m saros_drake.signals ports`` prints these
+tables; tests/test_signals.py checks them and the ports against it):
 
 ========================================  ====  =========================================
 input                                     size  meaning
 ========================================  ====  =========================================
-``attitude_command``                      3     commanded attitude, 1-2-3 angles of R_WC (rad)
-``attitude_feedforward_torque``           3     added to the PID torque before saturation
-                                                (N·m, in S); zero when unconnected
-``target_position_W``                     3     target point p_WT (m, in W)
-``satellite_control_enable``              1     > 0.5: attitude control (propulsion) on
-``robot_enable``                          1     > 0.5: robot (trajectory generator) on
+``attitude_command``                      3     commanded attitude, 1-2-3 angles of R_WC
+                                                (rad)
+``attitude_feedforward_torque``           3     added to the PID torque before
+                                                saturation; zero when unconnected (N·m,
+                                                in S)
+``target_position_W``                     3     p_WT, the target point (m, in W)
+``satellite_control_enable``              1     > 0.5: attitude control (propulsion) on;
+                                                logged as 0 or 1
+``robot_enable``                          1     > 0.5: robot (trajectory generator) on;
+                                                logged as 0 or 1
 ========================================  ====  =========================================
 
 ========================================  ====  =========================================
 output                                    size  meaning
 ========================================  ====  =========================================
 ``chaser_pose``                           -     RigidTransform X_WS (abstract)
-``satellite_position_W``                  3     p_WS, the satellite CoM (m, in W)
-``attitude_angles``                       3     1-2-3 angles of R_WS (rad)
-``satellite_angular_velocity``            3     w_WS_S (rad/s, in S)
+``attitude_angles``                       3     1-2-3 angles (roll, pitch, yaw) of R_WS
+                                                (rad)
+``satellite_angular_velocity``            3     w_WS_S, the satellite's angular velocity
+                                                (rad/s, in S)
 ``actuator_torque``                       3     attitude actuator torque (N·m, in S)
-``actuator_torque_W``                     3     the same torque as applied, held in W between
-                                                controller samples (N·m, in W)
-``satellite_angular_acceleration_W``      3     the satellite's angular acceleration
-                                                α_WS_W (rad/s², in W)
-``robot_torque_on_satellite``             3     arm's torque on the satellite about its CoM
-                                                through joint1 (N·m, in S)
-``robot_force_on_satellite``              3     arm's force on the satellite (N, in S)
+``actuator_torque_W``                     3     the same torque as applied, held in W
+                                                between controller samples (N·m, in W)
+``satellite_angular_acceleration_W``      3     α_WS_W, the satellite's angular
+                                                acceleration (rad/s², in W)
+``robot_torque_on_satellite``             3     the arm's torque on the satellite about
+                                                its CoM, through joint1 (N·m, in S)
+``robot_force_on_satellite``              3     the arm's force on the satellite,
+                                                through joint1 (N, in S)
 ``joint_positions``                       3     measured θ (rad)
 ``joint_velocities``                      3     measured θ̇ (rad/s)
 ``joint_accelerations``                   3     measured θ̈ (rad/s²)
-``desired_joint_positions``               3     the servo's reference θ_d: ruckig's plan at the
-                                                current time (rad)
+``desired_joint_positions``               3     the servo's reference θ_d: ruckig's plan
+                                                at the current time (rad)
 ``desired_joint_velocities``              3     its θ̇_d (rad/s)
 ``desired_joint_accelerations``           3     its θ̈_d (rad/s²)
-``joint_torques``                         3     servo torque applied at the joints (N·m)
-``joint_feedforward_torques``             3     the model's part of it, before the limit (N·m)
-``compensation_torque_W``                 3     cooperative control: the predicted arm reaction
-                                                the actuator cancels this period (N·m, in W)
-``trajectory_time_scale``                 1     ruckig's limits scaled by s (v), s² (a), s³ (j)
-                                                for the current move (1: as configured)
-``end_effector_position_W``               3     p_WE (m, in W)
+``joint_torques``                         3     servo torque applied at the joints,
+                                                along each joint's axis on its child
+                                                link (N·m)
+``joint_feedforward_torques``             3     the model's part of it, before the limit
+                                                (N·m)
+``compensation_torque_W``                 3     cooperative control: the predicted arm
+                                                reaction the actuator cancels this
+                                                period (N·m, in W)
+``trajectory_time_scale``                 1     ruckig's limits scaled by s (v), s² (a),
+                                                s³ (j) for the current move (1: as
+                                                configured)
+``end_effector_position_W``               3     p_WE, the end effector (m, in W)
 ``distance_error``                        1     |p_WE - p_WT| (m)
 ``target_reachable``                      1     1 when the last target was reachable
-``ensemble_com_W``                        3     ensemble CoM (m, in W)
-``ensemble_inertia_S``                    9     ensemble inertia about its CoM, in S,
-                                                row-major (kg·m²)
-``plant_state``                           19    the plant's state [q; v] (Drake order)
+``ensemble_com_W``                        3     the ensemble's CoM (m, in W)
+``ensemble_inertia_S``                    9     the ensemble's inertia about its CoM,
+                                                row-major (kg·m², in S)
+``satellite_position_W``                  3     p_WS, the satellite's CoM (m, in W)
+``plant_state``                           19    the plant's state [q; v] in Drake's
+                                                order: quaternion, m, rad; rad/s, m/s
+                                                (SI)
 ========================================  ====  =========================================
 """
 

@@ -38,6 +38,7 @@ from saros_drake.config import (
     section_fields,
     yaml_flow,
 )
+from saros_drake.signals import LOG_SIGNALS
 
 #: Longest line the template and the comments in it are wrapped to.
 WIDTH = 99
@@ -243,10 +244,6 @@ def schema_markdown() -> str:
     """The text of ``docs/scenario-schema.md``: every section of a scenario
     file with each key's type, default and meaning, the criterion metrics
     and the signals a criterion may judge."""
-    # Imported here: the scenario runner (and its diagram) is only needed
-    # for the names of the logged signals.
-    from saros_drake.scenarios import LOG_SIGNALS
-
     out = [
         "# Scenario files: every key",
         "",
@@ -314,7 +311,8 @@ def schema_markdown() -> str:
     out += ["", "## Signals", ""]
     out += [
         "The names `scenario.criteria[i].signal` and `.reference` may use: every signal of a",
-        "run's log (`log.npz`; `log.csv` names their columns with units):",
+        "run's log (`log.npz`; each one's size, unit, frame and `log.csv` columns: the",
+        "README's [Signals](../README.md#signals) table, from `saros_drake/signals.py`):",
         "",
     ]
     out += textwrap.wrap(", ".join(f"`{name}`" for name in LOG_SIGNALS), 88)

@@ -97,7 +97,7 @@ def test_whole_log_invariants(name):
         assert np.all(np.isfinite(log[name_])), name_
     # Torque-free with control off: the actuator torque is exactly zero (a
     # sample at the switch still shows the torque held until then).
-    off = log["satellite_control_on"] < 0.5
+    off = log["satellite_control_enable"] < 0.5
     held_off = off[1:] & off[:-1]
     assert np.all(log["actuator_torque"][1:][held_off] == 0.0)
 
@@ -123,8 +123,8 @@ def test_log_has_every_documented_signal():
         "distance_error",
         "ensemble_com_W",
         "ensemble_inertia_S",
-        "satellite_control_on",
-        "robot_on",
+        "satellite_control_enable",
+        "robot_enable",
         "joint_position_error",
         "joint_velocity_error",
         "angular_momentum_W",

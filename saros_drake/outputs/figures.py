@@ -28,6 +28,7 @@ from matplotlib.lines import Line2D
 from mpl_toolkits.mplot3d.art3d import Line3DCollection
 
 from saros_drake.kinematics import finite_number
+from saros_drake.signals import COMPARISON, figure_inputs
 
 #: Figure kind -> file name, in the order they are written.
 FIGURE_FILES = {
@@ -47,9 +48,9 @@ FIGURE_FILES = {
 }
 
 #: The attitude error of a run and of the scenario it is compared with.
-COMPARISON_FILE = "attitude_error_comparison.png"
+COMPARISON_FILE = f"{COMPARISON}.png"
 #: What the comparison reads from each log.
-COMPARISON_SIGNALS = {"attitude_angles": 3, "attitude_command": 3}
+COMPARISON_SIGNALS = figure_inputs([COMPARISON])
 
 #: Figure kind -> the report figures it reproduces, as (figure number,
 #: scenario that plays that figure's simulation, or None for chapter 2).
@@ -99,23 +100,7 @@ REPORT_FIGURES = {
 }
 
 #: Log signals the figures read, with their width (1 = a (N,) scalar log).
-REQUIRED_SIGNALS = {
-    "attitude_angles": 3,
-    "attitude_command": 3,
-    "actuator_torque": 3,
-    "robot_torque_on_satellite": 3,
-    "joint_positions": 3,
-    "joint_velocities": 3,
-    "joint_accelerations": 3,
-    "desired_joint_positions": 3,
-    "desired_joint_velocities": 3,
-    "desired_joint_accelerations": 3,
-    "distance_error": 1,
-    "ensemble_com_W": 3,
-    "ensemble_inertia_S": 9,
-    "satellite_control_on": 1,
-    "robot_on": 1,
-}
+REQUIRED_SIGNALS = figure_inputs(FIGURE_FILES)
 
 #: The formats a figure can be written in: PNG, and vector SVG and PDF for print.
 FORMATS = ("png", "svg", "pdf")
@@ -276,9 +261,6 @@ def _checked_log(log, required=REQUIRED_SIGNALS) -> dict[str, np.ndarray]:
                 f"(one row per sample of 'time')"
             )
         checked[name] = values
-    for optional in ("target_reachable", "reach_error"):
-        if optional in log and np.size(log[optional]) == len(time):
-            checked[optional] = np.asarray(log[optional], dtype=float).reshape(len(time))
     return checked
 
 
@@ -487,7 +469,7 @@ class _Plotter:
         )
         for ax, name, label, colour in zip(
             axes,
-            ("satellite_control_on", "robot_on"),
+            ("satellite_control_enable", "robot_enable"),
             ("propulsion", "robot"),
             ("tab:blue", "tab:orange"),
             strict=True,
@@ -531,13 +513,13 @@ class _Plotter:
             + (": linear (top) and log (bottom) scale" if rows == 2 else ""),
             rows,
         )
-        reach = self.log.get("reach_error")
-        unreachable = self.log.get("target_reachable")
+        reach = self.log["reach_error"]
+        unreachable = self.log["target_reachable"]
         for row, ax in enumerate(axes):
             log_scale = row == 1
             y = np.where(positive, error, np.nan) if log_scale else error
             ax.plot(self.t, y, color="tab:purple", label="distance to the target")
-            if reach is not None and np.any(np.abs(reach - error) > 1e-9):
+            if np.any(np.abs(reach - error) > 1e-9):
                 r = np.where(reach > 0.0, reach, np.nan) if log_scale else reach
                 ax.plot(
                     self.t,
@@ -547,7 +529,7 @@ class _Plotter:
                     linewidth=1.0,
                     label="distance to the closest reachable point",
                 )
-            if unreachable is not None and np.any(unreachable < 0.5):
+            if np.any(unreachable < 0.5):
                 ax.fill_between(
                     self.t,
                     0,

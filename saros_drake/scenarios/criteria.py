@@ -8,7 +8,7 @@ import numpy as np
 
 from saros_drake.config import ConfigError, SarosConfig
 from saros_drake.metrics import METRICS
-from saros_drake.scenarios.log import LOG_SIGNALS
+from saros_drake.signals import LOG_SIGNALS, RENAMED_SIGNALS, SIGNALS
 
 # Simulated times this close count as the same (a criterion's window end,
 # the run's end): the HIL loop reaches the end as k * period.
@@ -35,27 +35,24 @@ class CriterionResult:
 def check_criteria_signals(config: SarosConfig) -> None:
     """Every criterion's signal and reference are logged signals and its
     components exist in them, before the run (not after it)."""
-    # The log's documented columns give each signal's width (until one
-    # signal registry holds both).
-    from saros_drake.outputs.log_files import LOG_COLUMNS
-
     for index, criterion in enumerate(config.scenario.criteria):
+        where = f"scenario {config.scenario.name!r}: scenario.criteria[{index}]"
         for field_name in ("signal", "reference"):
             name = getattr(criterion, field_name)
+            if name in RENAMED_SIGNALS:
+                raise ConfigError(f"{where}.{field_name}: {name} is now {RENAMED_SIGNALS[name]}")
             if (name or field_name == "signal") and name not in LOG_SIGNALS:
                 raise ConfigError(
-                    f"scenario {config.scenario.name!r}: scenario.criteria[{index}]."
-                    f"{field_name} = {name!r} is not a logged signal (one of "
+                    f"{where}.{field_name} = {name!r} is not a logged signal (one of "
                     f"{', '.join(LOG_SIGNALS)})"
                 )
             if not name:
                 continue
-            width = len(LOG_COLUMNS[name])
+            width = SIGNALS[name].size
             for position, component in enumerate(criterion.components):
                 if not 0 <= component < width:
                     raise ConfigError(
-                        f"scenario {config.scenario.name!r}: scenario.criteria[{index}]."
-                        f"components[{position}] = {component!r} is not a component of "
+                        f"{where}.components[{position}] = {component!r} is not a component of "
                         f"{field_name} {name!r} (it has {width}: 0..{width - 1})"
                     )
 

@@ -1,30 +1,27 @@
 """A run's log: the signals logged from the diagram, and those derived from
 them after the run (the monitor's, the joints' limit ratios and tracking
-errors, the reach error, the physics checks')."""
+errors, the reach error, the physics checks'). Which signals these are is
+declared in saros_drake.signals."""
 
 from typing import TYPE_CHECKING
 
 import numpy as np
 
 from saros_drake.config import SarosConfig
-from saros_drake.diagram import OUTPUT_NAMES
 from saros_drake.kinematics import ArmGeometry, p_SA
-from saros_drake.scenarios.physics import PHYSICS_CHECKS
+from saros_drake.signals import LOG_SIGNALS, SIGNALS
 from saros_drake.systems.monitors import MONITOR_DERIVED_SIGNALS
 
 if TYPE_CHECKING:
     from saros_drake.scenarios.runner import ScenarioDiagram
 
 #: Logged diagram outputs: every exported vector output.
-LOGGED_OUTPUTS = tuple(name for name in OUTPUT_NAMES if name != "chaser_pose")
+LOGGED_OUTPUTS = tuple(name for name in LOG_SIGNALS if SIGNALS[name].port == "output")
 #: The logger's column block with the monitor's inputs record (not a signal).
 MONITOR_RECORD = "monitor inputs record"
-SEQUENCER_OUTPUTS = {
-    "satellite_control_on": "satellite_control_enable",
-    "attitude_command": "attitude_command",
-    "robot_on": "robot_enable",
-    "target_position_W": "target_position_W",
-}
+#: The logged diagram inputs (what the sequencer plays into them): log
+#: signal -> the sequencer's output port, of the same name.
+SEQUENCER_OUTPUTS = {name: name for name in LOG_SIGNALS if SIGNALS[name].port == "input"}
 
 
 #: ruckig's reference against its own limits: signal -> the limit's name.
@@ -34,19 +31,13 @@ RUCKIG_LIMIT_RATIOS = {
     "ruckig_jerk_limit_ratio": "jerk",
 }
 #: Signals computed from the others after the run.
-DERIVED_SIGNALS = (
-    "joint_velocity_limit_ratio",
-    "joint_acceleration_limit_ratio",
-    *RUCKIG_LIMIT_RATIOS,
-    "joint_position_error",
-    "joint_velocity_error",
-    "reach_error",
-    "angular_momentum_W",
-    "actuator_impulse_W",
-    *PHYSICS_CHECKS,
+DERIVED_SIGNALS = tuple(
+    name for name in LOG_SIGNALS if SIGNALS[name].port is None and name != "time"
 )
-#: Every signal of a run's log, the names criteria may use.
-LOG_SIGNALS = ("time", *LOGGED_OUTPUTS, *SEQUENCER_OUTPUTS, *DERIVED_SIGNALS)
+#: Scalar signals logged from ports, which a logger records as (N, 1).
+_SCALAR_PORTS = tuple(
+    name for name in (*LOGGED_OUTPUTS, *SEQUENCER_OUTPUTS) if SIGNALS[name].size == 1
+)
 
 
 def collect_log(scenario: "ScenarioDiagram", root_context) -> dict[str, np.ndarray]:
@@ -65,7 +56,7 @@ def collect_log(scenario: "ScenarioDiagram", root_context) -> dict[str, np.ndarr
     for name, width in MONITOR_DERIVED_SIGNALS.items():
         log[name] = derived[:, start : start + width]
         start += width
-    for scalar in ("distance_error", "target_reachable", "satellite_control_on", "robot_on"):
+    for scalar in _SCALAR_PORTS:
         log[scalar] = log[scalar][:, 0]
     return log
 

@@ -32,7 +32,7 @@ scenario:
       threshold: 20.0
     - name: robot stays off
       description: "the robot trigger stays off (Fig. 3.10)"
-      signal: robot_on
+      signal: robot_enable
       metric: max_abs
       threshold: 0.0
     - name: arm held by its servo

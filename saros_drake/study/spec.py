@@ -49,6 +49,7 @@ from saros_drake.config import (
     yaml_flow,
 )
 from saros_drake.kinematics import short_repr
+from saros_drake.signals import LOG_SIGNALS, RENAMED_SIGNALS, SIGNALS
 
 MODES = ("grid", "monte_carlo", "optimize")
 #: The chaser's bodies a mass property dispersion may name.
@@ -648,9 +649,6 @@ def _check_dispersion_bounds(
 
 
 def _objective(item, where: str, config: SarosConfig, source: str) -> Objective:
-    from saros_drake.outputs.log_files import LOG_COLUMNS
-    from saros_drake.scenarios import LOG_SIGNALS
-
     item = _mapping(
         item,
         where,
@@ -692,6 +690,10 @@ def _objective(item, where: str, config: SarosConfig, source: str) -> Objective:
                 )
     else:
         for field_name, value in (("signal", signal), ("reference", reference)):
+            if isinstance(value, str) and value in RENAMED_SIGNALS:
+                raise ConfigError(
+                    f"{source}: {where}.{field_name}: {value} is now {RENAMED_SIGNALS[value]}"
+                )
             if (value or field_name == "signal") and value not in LOG_SIGNALS:
                 raise ConfigError(
                     f"{source}: {where}.{field_name}: {short_repr(value)} is not a logged signal "
@@ -708,7 +710,7 @@ def _objective(item, where: str, config: SarosConfig, source: str) -> Objective:
                 f"{source}: {where}.components: a list of component indices, got "
                 f"{short_repr(components)}"
             )
-        width = len(LOG_COLUMNS[signal])
+        width = SIGNALS[signal].size
         for component in components:
             if not 0 <= component < width:
                 raise ConfigError(

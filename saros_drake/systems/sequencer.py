@@ -6,13 +6,18 @@ from pydrake.systems.primitives import Demultiplexer, TrajectorySource
 from pydrake.trajectories import PiecewisePolynomial
 
 from saros_drake.config import Event
+from saros_drake.signals import SIGNALS
 
-#: The commands, in the order of the timeline's rows: name -> size.
+#: The commands, in the order of the timeline's rows: name -> size. Each is
+#: an input of the SAROS diagram (saros_drake.signals), of that name.
 COMMANDS = {
-    "satellite_control_enable": 1,
-    "attitude_command": 3,
-    "robot_enable": 1,
-    "target_position_W": 3,
+    name: SIGNALS[name].size
+    for name in (
+        "satellite_control_enable",
+        "attitude_command",
+        "robot_enable",
+        "target_position_W",
+    )
 }
 
 
