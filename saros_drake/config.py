@@ -4,11 +4,12 @@ Every field carries its unit. Lists are per axis (x, y, z of S) or per joint
 (joint1, joint2, joint3). Builders read a config and never write into it.
 Load with :func:`load_config` (a scenario file) or build one in code.
 
-The integrator and the plant are Drake's own config structs (``simulator``:
-SimulatorConfig, ``plant``: MultibodyPlantConfig), as Drake's
-``examples/hardware_sim`` holds them; a file sets the keys listed in
-:data:`DRAKE_SECTIONS`. An angle field (:func:`angle_fields`) reads a list
-in rad or the same list in degrees as ``{deg: [10, -5, 15]}``.
+The integrator, the plant and the live view are Drake's own config structs
+(``simulator``: SimulatorConfig, ``plant``: MultibodyPlantConfig,
+``visualization``: VisualizationConfig), as Drake's ``examples/hardware_sim``
+holds them; a file sets the keys listed in :data:`DRAKE_SECTIONS`. An angle
+field (:func:`angle_fields`) reads a list in rad or the same list in degrees
+as ``{deg: [10, -5, 15]}``.
 
 Periods are chosen exact in binary (1/8 s rather than 0.1 s) so that the
 event schedules of the controllers and the logger never drift apart.
@@ -32,6 +33,7 @@ import yaml
 from pydrake.common.yaml import yaml_load_typed
 from pydrake.multibody.plant import MultibodyPlantConfig
 from pydrake.systems.analysis import GetIntegrationSchemes, SimulatorConfig
+from pydrake.visualization import VisualizationConfig
 
 from saros_drake.kinematics import (
     ArgumentTypeError,
@@ -188,11 +190,42 @@ class PlantKeys:
     time_step: float
 
 
+class VisualizationKeys:
+    """The live view: Drake's VisualizationConfig, applied with ApplyVisualizationConfig.
+
+    Only a run given a Meshcat (``saros run --meshcat``, a notebook's) has a
+    visualizer; a batch run adds none. A scenario sets the keys below. Of
+    Drake's other fields: the proximity and contact ones are off (the models
+    have no collision geometry, so there is nothing to show), the LCM bus is
+    a null one (no Meldis traffic), ``enable_meshcat_creation`` has no effect
+    (the Meshcat is the caller's), and Drake 1.58's mouse spring is off (it
+    would take the plant's applied spatial force input and push the chaser).
+    """
+
+    #: Period of the viewer's updates (s), at least 1e-5. 1/32 s by default
+    #: (exact in binary, as the controllers' periods are); a live run's
+    #: integrator steps also end at these times, so its log differs from a
+    #: batch run's within the integrator's accuracy.
+    publish_period: float
+    #: Draw the bodies' visual geometry.
+    publish_illustration: bool
+    #: Add each body's equivalent inertia ellipsoid (its own layer in Meshcat).
+    publish_inertia: bool
+    #: Clear the visualizer's drawing when a simulation initializes.
+    delete_on_initialization_event: bool
+    #: Add opacity sliders for the drawn layers to Meshcat's controls.
+    enable_alpha_sliders: bool
+
+
 #: Drake's config structs a scenario holds, each with the class that lists
 #: (and documents) the keys a scenario may set; the others keep Drake's
-#: defaults.
+#: defaults (or the ones their keys class names).
 DRAKE_SECTIONS = types.MappingProxyType(
-    {SimulatorConfig: SimulatorKeys, MultibodyPlantConfig: PlantKeys}
+    {
+        SimulatorConfig: SimulatorKeys,
+        MultibodyPlantConfig: PlantKeys,
+        VisualizationConfig: VisualizationKeys,
+    }
 )
 
 #: Keys a scenario once had and where they are now (old path -> new path).
@@ -218,6 +251,16 @@ def _default_simulator() -> SimulatorConfig:
 
 def _default_plant() -> MultibodyPlantConfig:
     return MultibodyPlantConfig(time_step=0.0)
+
+
+def _default_visualization() -> VisualizationConfig:
+    # What VisualizationKeys says of the fields that are not keys.
+    visualization = VisualizationConfig(
+        publish_period=1.0 / 32.0, publish_proximity=False, publish_contacts=False
+    )
+    if hasattr(visualization, "mouse_interaction_stiffness"):  # Drake 1.58, not 1.51
+        visualization.mouse_interaction_stiffness = None
+    return visualization
 
 
 def section_fields(schema) -> dict[str, type] | None:
@@ -489,6 +532,8 @@ class SarosConfig:
     simulator: SimulatorConfig = field(default_factory=_default_simulator)
     #: The plant (Drake's MultibodyPlantConfig; keys: section ``plant``).
     plant: MultibodyPlantConfig = field(default_factory=_default_plant)
+    #: The live view (Drake's VisualizationConfig; keys: section ``visualization``).
+    visualization: VisualizationConfig = field(default_factory=_default_visualization)
     attitude_control: AttitudeControlConfig = field(default_factory=AttitudeControlConfig)
     joint_trajectory: JointTrajectoryConfig = field(default_factory=JointTrajectoryConfig)
     joint_servo: JointServoConfig = field(default_factory=JointServoConfig)
@@ -1045,6 +1090,7 @@ def validate_config(config: SarosConfig, source: str = "config") -> SarosConfig:
         raise ConfigError(f"{source}: plant.time_step must be >= 0 s, got {plant.time_step!r}")
     if plant.time_step > 0.0:
         _period(plant.time_step, "plant.time_step", source)
+    _period(config.visualization.publish_period, "visualization.publish_period", source)
 
     attitude = config.attitude_control
     _period(attitude.period, "attitude_control.period", source)

@@ -68,6 +68,44 @@ def test_cooperative_reach_disturbs_the_attitude_30_times_less(feedback_alone):
     assert spent_together <= 1.2 * spent_alone
 
 
+def _reach_time(log):
+    """From the robot's switch-on to the last sample 1 mm or more away."""
+    far = np.flatnonzero(log["distance_error"] > 1e-3)
+    return float(log["time"][far[-1] + 1] - ROBOT_ON)
+
+
+def test_holding_the_attitude_costs_the_arms_momentum_and_a_slower_arm_pays_it(
+    feedback_alone,
+):
+    """Why cancelling costs more effort than feedback alone at the same arm
+    limits, and what buys it back.
+
+    Holding the satellite still, the actuator must supply all the angular
+    momentum the arm takes up and then give back: ∫|τ| is the total variation
+    of that momentum. Feedback alone lets the free satellite take about a
+    fifth of it (its inertia against the ensemble's; the arm's torque on a
+    free satellite integrates to 7.2 N·m·s over 2-10 s, on a held one to
+    9.1) and corrects the attitude it leaves. Measured: 9.57 against 8.38
+    N·m·s (1.14×), no limit of the arm changed. The momentum scales with
+    the arm's speed, so a cooperative arm 15 % slower spends what feedback
+    alone spends (8.47, 1.01×), keeps the 350× smaller attitude error, and
+    still reaches the handle 1.5 s sooner (7.4 s against 8.9 s): with the
+    satellite held, dynamic correction no longer chases a target that the
+    attitude error moves.
+    """
+    spent_alone, _ = _impulse(feedback_alone)
+    full_speed = run_scenario(_test6(cooperative=True)).log
+    assert 1.08 < _impulse(full_speed)[0] / spent_alone < 1.2
+
+    config = _test6(cooperative=True)
+    config.joint_trajectory.max_velocity = [0.85 * v for v in config.joint_trajectory.max_velocity]
+    slower = run_scenario(config).log
+    assert _impulse(slower)[0] <= 1.05 * spent_alone
+    assert _peak_attitude_error(slower) <= 2e-4
+    assert _reach_time(slower) < _reach_time(feedback_alone) - 1.0
+    assert slower["distance_error"][-1] < 1e-5
+
+
 def test_impulse_over_the_period_beats_a_sample_at_its_start(feedback_alone):
     """The mean of the coming period (what ruckig's plan knows) against the
     value at the period's start. Measured: 1.3e-5 and 1.1e-3 rad."""
@@ -105,11 +143,7 @@ def test_a_fast_reach_is_slowed_down_so_the_actuator_never_saturates():
     assert np.abs(cooperative["actuator_torque"]).max() <= 0.8 * 5.0
     assert (alone["trajectory_time_scale"] == 1.0).all()
 
-    def reach_time(log):
-        far = np.flatnonzero(log["distance_error"] > 1e-3)
-        return log["time"][far[-1] + 1] - ROBOT_ON
-
-    assert reach_time(cooperative) > 1.1 * reach_time(alone)
+    assert _reach_time(cooperative) > 1.1 * _reach_time(alone)
     assert cooperative["distance_error"][-1] < 1e-4
     assert _peak_attitude_error(alone) > 100.0 * _peak_attitude_error(cooperative)
 

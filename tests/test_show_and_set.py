@@ -187,7 +187,7 @@ BAD_OVERRIDES = {
     ),
     "unknown section": (
         "nope.kp=1",
-        ["--set nope.kp", "known keys: simulator, plant, attitude_control"],
+        ["--set nope.kp", "known keys: simulator, plant, visualization, attitude_control"],
     ),
     "a key that moved": (
         "plant.max_step_size=0.1",

@@ -112,7 +112,7 @@ class ReplayDiagram:
 def _add_replay_plant(builder: DiagramBuilder, config: SarosConfig):
     """The chaser and the welded target, as :func:`~saros_drake.diagram.add_saros`
     adds them (same parse, same order, so the same state layout)."""
-    plant, scene_graph, chaser, target = add_chaser_and_target(builder, config, 0.0)
+    plant, scene_graph, chaser, target = add_chaser_and_target(builder, config)
     plant.Finalize()
     return plant, scene_graph, chaser, target
 

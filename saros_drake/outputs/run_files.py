@@ -18,7 +18,6 @@ Each file is written under a temporary name in a hidden folder inside
 is whole, and a folder with ``protocol.md`` holds every file it lists.
 """
 
-import datetime
 import os
 import shutil
 import tempfile
@@ -28,6 +27,7 @@ from pathlib import Path
 from saros_drake.hil.record import RECORD_FILE
 from saros_drake.outputs.log_files import write_log
 from saros_drake.outputs.protocol import PROTOCOL_FILE, ProtocolExtras, write_protocol
+from saros_drake.run_dirs import RUNS_ROOT, new_run_dir
 from saros_drake.scenarios import run_scenario
 
 REPLAY_FILE = "replay.html"
@@ -46,7 +46,7 @@ class RunDirError(ValueError):
 
 
 def create_run_dir(
-    out: Path | None, scenario_name: str, *, force: bool = False, root: Path = Path("runs")
+    out: Path | None, scenario_name: str, *, force: bool = False, root: Path = RUNS_ROOT
 ) -> Path:
     """Creates the folder a run will write into and checks that it can.
 
@@ -64,7 +64,13 @@ def create_run_dir(
             nothing is removed); cannot be created or written into.
     """
     if out is None:
-        return _checked_writable(_new_default_dir(scenario_name, root), created=True)
+        try:
+            created = new_run_dir(scenario_name, root)
+        except OSError as error:
+            raise RunDirError(
+                f"cannot create {str(error.filename or root)!r} ({error.strerror or error})"
+            ) from None
+        return _checked_writable(created, created=True)
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise RunDirError("is a file, not a folder")
@@ -100,24 +106,6 @@ def create_run_dir(
         except OSError as error:
             raise RunDirError(f"cannot remove {name!r} ({error.strerror or error})") from None
     return out
-
-
-def _new_default_dir(scenario_name: str, root: Path) -> Path:
-    stamp = datetime.datetime.now().strftime("%Y%m%d-%H%M%S")
-    candidate, suffix = root / f"{scenario_name}-{stamp}", 1
-    while True:
-        try:
-            # mkdir, not exists(): two runs started in the same second get
-            # a folder each.
-            candidate.mkdir(parents=True)
-            return candidate
-        except FileExistsError:
-            suffix += 1
-            candidate = root / f"{scenario_name}-{stamp}-{suffix}"
-        except OSError as error:
-            raise RunDirError(
-                f"cannot create {str(candidate)!r} ({error.strerror or error})"
-            ) from None
 
 
 def _checked_writable(path: Path, *, created: bool) -> Path:

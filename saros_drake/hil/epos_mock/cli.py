@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import datetime
 import math
 import signal
 import socket
@@ -35,11 +34,11 @@ from saros_drake.hil.epos_mock.options import (
     default_target,
 )
 from saros_drake.hil.epos_mock.statistics import format_address, format_vector
+from saros_drake.run_dirs import RUNS_ROOT, new_run_dir
 
 EXIT_OK = 0
 EXIT_BAD_INPUT = 2
-#: Where the log goes without --log: a new folder below this one, and its name there.
-RUNS_ROOT = Path("runs")
+#: The log's name in its run folder (without --log).
 LOG_NAME = "epos_mock_log.csv"
 
 #: argparse with one-line errors naming the option and the value, exit code 2.
@@ -337,22 +336,6 @@ def options_from_args(args: argparse.Namespace) -> MockOptions:
     return options
 
 
-def _new_run_folder(root: Path) -> Path:
-    """A new folder ``root/epos-mock-<YYYYmmdd-HHMMSS>`` (a suffix keeps it
-    unique); OSError if it cannot be created."""
-    stamp = datetime.datetime.now().strftime("%Y%m%d-%H%M%S")
-    name, suffix = f"epos-mock-{stamp}", 1
-    while True:
-        folder = root / (name if suffix == 1 else f"{name}-{suffix}")
-        try:
-            # mkdir, not exists(): two emulators started in the same second
-            # get a folder each.
-            folder.mkdir(parents=True)
-            return folder
-        except FileExistsError:
-            suffix += 1
-
-
 def main(argv: list[str] | None = None) -> int:
     """``saros epos-mock``: 0 after a clean stop, 2 for bad arguments."""
     parser = build_parser()
@@ -373,7 +356,9 @@ def main(argv: list[str] | None = None) -> int:
 
     try:
         if options.log is None:
-            options = dataclasses.replace(options, log=_new_run_folder(RUNS_ROOT) / LOG_NAME)
+            options = dataclasses.replace(
+                options, log=new_run_dir("epos-mock", RUNS_ROOT) / LOG_NAME
+            )
         open(options.log, "w").close()  # fail now, as a bad argument, not mid-run
     except OSError as error:
         sock.close()
