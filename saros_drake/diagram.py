@@ -76,10 +76,10 @@ import copy
 from dataclasses import dataclass
 
 import numpy as np
-from pydrake.geometry import Meshcat, MeshcatVisualizer, MeshcatVisualizerParams, SceneGraph
+from pydrake.geometry import Meshcat, SceneGraph
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.math import SpatialVelocity
-from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, MultibodyPlant
+from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlant
 from pydrake.multibody.tree import SpatialInertia
 from pydrake.systems.analysis import ApplySimulatorConfig, Simulator, SimulatorConfig
 from pydrake.systems.controllers import PidController
@@ -90,7 +90,9 @@ from pydrake.systems.framework import (
     InputPort,
     OutputPort,
 )
+from pydrake.systems.lcm import ApplyLcmBusConfig
 from pydrake.systems.primitives import Adder, Demultiplexer, MatrixGain, PassThrough, Saturation
+from pydrake.visualization import ApplyVisualizationConfig
 
 from saros_drake.arm_dynamics import ArmDynamics
 from saros_drake.config import InitialState, SarosConfig, validate_config
@@ -197,12 +199,13 @@ def _selector(rows: list[int], size: int) -> np.ndarray:
     return selection
 
 
-def add_chaser_and_target(builder: DiagramBuilder, config: SarosConfig, time_step: float):
-    """A plant (not finalized) and SceneGraph with the chaser and the target
-    welded at ``config.target``: (plant, scene_graph, chaser, target). Every
-    diagram that shares a run's state layout (the replay's too) builds it so."""
-    plant, scene_graph = AddMultibodyPlantSceneGraph(builder, time_step=time_step)
-    plant.set_name("plant")
+def add_chaser_and_target(builder: DiagramBuilder, config: SarosConfig):
+    """A plant built from ``config.plant`` (AddMultibodyPlant; not finalized)
+    and its SceneGraph, named "plant" and "scene_graph", with the chaser and
+    the target welded at ``config.target``: (plant, scene_graph, chaser,
+    target). Every diagram that shares a run's state layout (the HIL
+    diagram's and the replay's too) builds it so."""
+    plant, scene_graph = AddMultibodyPlant(config.plant, builder)
     chaser = add_chaser(plant)
     X_WT = RigidTransform(
         RotationMatrix(rotation_from_attitude_angles(config.target.attitude)),
@@ -217,7 +220,10 @@ def add_saros(
     """Adds the chaser plant, its controllers and monitors to ``builder``.
 
     ``config`` is validated and copied; the builder never writes into it.
-    The returned ``inputs`` must be connected by the caller (except
+    The plant is built from ``config.plant`` (AddMultibodyPlant). With a
+    ``meshcat``, ``config.visualization`` is applied (ApplyVisualizationConfig)
+    to draw into it; without one, no visualizer is added. The returned
+    ``inputs`` must be connected by the caller (except
     ``attitude_feedforward_torque``, which may stay open); ``outputs`` are
     free to use.
     """
@@ -225,9 +231,7 @@ def add_saros(
     if meshcat is not None:
         instance_of(meshcat, Meshcat, "meshcat")
     config = validate_config(copy.deepcopy(instance_of(config, SarosConfig, "config")))
-    plant, scene_graph, chaser, target = add_chaser_and_target(
-        builder, config, config.plant.time_step
-    )
+    plant, scene_graph, chaser, target = add_chaser_and_target(builder, config)
     initial = config.initial_state
     plant.SetDefaultFloatingBaseBodyPose(chaser.satellite, _initial_pose(initial))
     for joint, angle in zip(chaser.joints, initial.joint_positions, strict=True):
@@ -379,8 +383,16 @@ def add_saros(
     builder.Connect(plant.get_state_output_port(), joint_rates.get_input_port())
 
     if meshcat is not None:
-        MeshcatVisualizer.AddToBuilder(
-            builder, scene_graph, meshcat, MeshcatVisualizerParams(publish_period=1.0 / 32.0)
+        visualization = config.visualization
+        ApplyVisualizationConfig(
+            visualization,
+            builder,
+            # A null bus of the config's name: Drake then adds no LCM
+            # publishers (no Meldis traffic, nothing sent off this machine).
+            lcm_buses=ApplyLcmBusConfig({visualization.lcm_bus: None}, builder),
+            plant=plant,
+            scene_graph=scene_graph,
+            meshcat=meshcat,
         )
 
     inputs = {

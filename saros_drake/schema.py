@@ -4,9 +4,10 @@ A field's meaning and unit is its ``#:`` comment in ``saros_drake/config.py``
 (Sphinx's convention), read from the source once; a field on the line right
 after another, without a comment of its own, shares that one's (the pairs
 ``workspace_min_F`` and ``workspace_max_F``). A section's is the first
-paragraph of its class docstring. A Drake config struct (``simulator``,
-``plant``) has no ``#:`` comments of its own: its keys and their comments
-are those of its class in ``saros_drake.config.DRAKE_SECTIONS``. An angle
+paragraph of its class docstring, unless it has a comment of its own. A
+Drake config struct (``simulator``, ``plant``, ``visualization``) has no
+``#:`` comments of its own: its keys and their comments are those of its
+class in ``saros_drake.config.DRAKE_SECTIONS``. An angle
 field is shown in degrees (``{deg: [...]}``) where that reads back exactly.
 From these:
 
@@ -65,7 +66,8 @@ def field_docs(cls: type) -> dict[str, str]:
             row -= 1
         if comment:
             doc = " ".join(" ".join(comment).split())
-        elif previous_end == node.lineno - 1:
+        elif previous_end == node.lineno - 1 and not _is_section(keys[node.target.id]):
+            # A section shares no comment: it has its own summary.
             doc = previous_doc
         else:
             doc = ""
@@ -257,9 +259,10 @@ def schema_markdown() -> str:
         "(x, y, z of S) or per joint (joint1, joint2, joint3). Angles are in rad; a key of",
         "type *angles* also reads degrees, `{deg: [10, -5, 15]}` (each converted by",
         "`math.radians`: `{deg: [10]}` is exactly `[0.17453292519943295]`), and `saros show`",
-        "prints them so where that reads back bit for bit. `simulator` and `plant` are Drake's",
-        "own `SimulatorConfig` and `MultibodyPlantConfig` (the keys listed; the others keep",
-        "Drake's defaults). Frames and signs: [conventions.md](conventions.md).",
+        "prints them so where that reads back bit for bit. `simulator`, `plant` and",
+        "`visualization` are Drake's own `SimulatorConfig`, `MultibodyPlantConfig` and",
+        "`VisualizationConfig` (the keys listed; the others keep Drake's defaults, or those",
+        "their section names). Frames and signs: [conventions.md](conventions.md).",
         "",
         "- `saros show NAME` prints a shipped scenario (or a file) with every key, its value",
         "  and its unit: save it, edit it, `saros run FILE.yaml`.",
