@@ -29,8 +29,8 @@ from pathlib import Path
 import numpy as np
 from pydrake.common.yaml import yaml_dump_typed
 
-from saros_drake.outputs.log_files import LOG_COLUMNS
 from saros_drake.scenarios import MOMENTUM_FLOOR, RUCKIG_LIMIT_RATIOS
+from saros_drake.signals import SIGNALS
 
 PROTOCOL_FILE = "protocol.md"
 FATAL, SEVERE, MINOR = "FATAL", "SEVERE", "MINOR"
@@ -101,28 +101,14 @@ def _check(box: bool) -> str:
     return "[x]" if box else "[ ]"
 
 
-#: The unit suffixes of the log's CSV columns (``log_files``), the longest
-#: first where one ends another, and the unit each names.
-_COLUMN_UNITS = (
-    ("rad_per_s2", "rad/s²"),
-    ("rad_per_s", "rad/s"),
-    ("rad", "rad"),
-    ("Nms", "N·m·s"),
-    ("Nm", "N·m"),
-    ("N", "N"),
-    ("kgm2", "kg·m²"),
-    ("m", "m"),
-    ("s", "s"),
-)
-
-
 def signal_unit(signal: str) -> str:
-    """The unit of a logged signal, as its CSV columns name it ("" for a
-    dimensionless one; a limit ratio's unit is its limit, ``ratio``)."""
-    column = LOG_COLUMNS[signal][0]
-    if column.endswith("_ratio"):
+    """The unit of a logged signal as the signal registry gives it ("" for
+    a dimensionless one or the plant's state, whose components mix units; a
+    limit ratio's unit is its limit, ``ratio``)."""
+    if signal.endswith("_limit_ratio"):
         return "ratio"
-    return next((unit for suffix, unit in _COLUMN_UNITS if column.endswith(f"_{suffix}")), "")
+    unit = SIGNALS[signal].unit
+    return "" if unit in ("-", "SI") else unit
 
 
 def quantity(value: float, criterion) -> str:
