@@ -19,9 +19,9 @@ if TYPE_CHECKING:
 LOGGED_OUTPUTS = tuple(name for name in LOG_SIGNALS if SIGNALS[name].port == "output")
 #: The logger's column block with the monitor's inputs record (not a signal).
 MONITOR_RECORD = "monitor inputs record"
-#: The logged diagram inputs (what the sequencer plays into them): log
-#: signal -> the sequencer's output port, of the same name.
-SEQUENCER_OUTPUTS = {name: name for name in LOG_SIGNALS if SIGNALS[name].port == "input"}
+#: The logged diagram inputs: what the sequencer plays into them, logged
+#: from its output ports, which carry the same names.
+SEQUENCER_OUTPUTS = tuple(name for name in LOG_SIGNALS if SIGNALS[name].port == "input")
 
 
 #: ruckig's reference against its own limits: signal -> the limit's name.

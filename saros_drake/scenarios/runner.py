@@ -171,7 +171,7 @@ def build_scenario_diagram(
         if name not in MONITOR_DERIVED_SIGNALS
     ]
     sources.append((MONITOR_RECORD, saros.monitor.GetOutputPort("inputs_record")))
-    sources += [(name, sequencer.GetOutputPort(port)) for name, port in SEQUENCER_OUTPUTS.items()]
+    sources += [(name, sequencer.GetOutputPort(name)) for name in SEQUENCER_OUTPUTS]
     mux = builder.AddNamedSystem("log_mux", Multiplexer([port.size() for _, port in sources]))
     columns, start = {}, 0
     for index, (name, port) in enumerate(sources):
