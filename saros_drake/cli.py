@@ -20,6 +20,7 @@ import time
 from pathlib import Path
 
 from saros_drake import cli_args
+from saros_drake.run_dirs import RUNS_ROOT
 
 EXIT_OK = 0
 EXIT_CRITERIA_FAILED = 1
@@ -804,7 +805,7 @@ def build_parser() -> argparse.ArgumentParser:
     model.add_argument(
         "--out",
         type=cli_args.out_dir,
-        default="runs",
+        default=str(RUNS_ROOT),
         metavar="DIR",
         help="directory for chaser.png",
     )

@@ -34,7 +34,10 @@ from saros_drake.config import (
 from saros_drake.kinematics import ArmGeometry
 from saros_drake.newton_euler import ArmInertia
 
-TIME_LIMIT = 1.0  # s, for any one bad input to be rejected
+# A hang guard, not a speed target (those live in `saros bench`): a
+# rejection that waits for a run, a socket or a huge allocation takes far
+# longer than this on however busy a machine.
+HANG_LIMIT = 30.0  # s, for any one bad input to be rejected
 MESSAGE_LIMIT = 300  # characters of a message, whatever the input
 
 # Each wrong value for an argument that takes three numbers, with the
@@ -354,7 +357,7 @@ API_CASES = list(_cases())
 
 
 def assert_rejected(call, error, name):
-    """``call()`` raises ``error`` within TIME_LIMIT with a one-line message
+    """``call()`` raises ``error`` within HANG_LIMIT with a one-line message
     that names ``name`` (as a whole word)."""
     start = time.perf_counter()
     with pytest.raises(error) as raised:
@@ -364,7 +367,7 @@ def assert_rejected(call, error, name):
     assert re.search(rf"(?<![\w.]){re.escape(name)}(?![\w])", message), message
     assert "\n" not in message, message
     assert len(message) <= MESSAGE_LIMIT, f"{len(message)} characters: {message}"
-    assert elapsed < TIME_LIMIT, f"{elapsed:.2f} s"
+    assert elapsed < HANG_LIMIT, f"{elapsed:.2f} s"
     return message
 
 

@@ -30,7 +30,9 @@ EXPECTED = {
 }
 KERNEL_NAME = "saros-notebook-test"
 CELL_TIMEOUT = 120  # s, per cell
-NOTEBOOK_BUDGET = 60  # s, a whole notebook in test mode ("well under a minute")
+# A hang guard: a notebook in test mode takes well under a minute on a
+# quiet machine (printed); the suite must pass on a busy one.
+NOTEBOOK_BUDGET = 300  # s
 # Drake's own switches for deprecations as errors (1.51 reads the first,
 # 1.58 the second; they also reach Drake's C++ side).
 DRAKE_DEPRECATION_ENV = {

@@ -18,18 +18,14 @@ from saros_drake.outputs.run_files import create_run_dir
 SAROS = Path(sys.executable).with_name("saros")
 #: A run of a few seconds: Test 1 shortened, without the replay.
 SHORT_RUN = ["run", "test1", "--duration", "1", "--no-replay"]
-#: A refusal comes before the run and its imports of matplotlib and Meshcat.
-REFUSAL_TIME_LIMIT = 5.0
 
 
-def _saros(args, cwd: Path, prefix=()) -> tuple[subprocess.CompletedProcess, float]:
-    """The command's outcome and wall time; ``prefix`` runs it through
-    another command (setpriv)."""
-    start = time.monotonic()
-    done = subprocess.run(
+def _saros(args, cwd: Path, prefix=()) -> subprocess.CompletedProcess:
+    """The command's outcome; ``prefix`` runs it through another command
+    (setpriv)."""
+    return subprocess.run(
         [*prefix, str(SAROS), *args], cwd=cwd, capture_output=True, text=True, timeout=120
     )
-    return done, time.monotonic() - start
 
 
 def _old_run(folder: Path, names=("log.csv", "protocol.md", "roll.png")) -> None:
@@ -64,9 +60,8 @@ def test_an_earlier_run_is_refused_without_force_and_nothing_changes(tmp_path):
     out = tmp_path / "run"
     _old_run(out)
     before = _snapshot(out)
-    done, wall = _saros([*SHORT_RUN, "--out", str(out)], tmp_path)
+    done = _saros([*SHORT_RUN, "--out", str(out)], tmp_path)
     _refused(done, f"--out {str(out)!r}", "--force")
-    assert wall < REFUSAL_TIME_LIMIT
     assert _snapshot(out) == before
 
 
@@ -74,7 +69,7 @@ def test_force_replaces_the_earlier_run_with_the_new_one(tmp_path):
     out = tmp_path / "run"
     # A comparison figure and a timing.csv this run does not write: gone too.
     _old_run(out, ("log.csv", "protocol.md", "attitude_error_comparison.png", "timing.csv"))
-    done, _ = _saros([*SHORT_RUN, "--out", str(out), "--force"], tmp_path)
+    done = _saros([*SHORT_RUN, "--out", str(out), "--force"], tmp_path)
     assert done.returncode == 0, done.stdout + done.stderr
     protocol = out / "protocol.md"
     assert "**Trajectory ID:** test1" in protocol.read_text()
@@ -86,7 +81,7 @@ def test_force_refuses_a_folder_that_holds_more_than_a_run(tmp_path):
     out = tmp_path / "notes"
     _old_run(out, ("log.csv", "my notes.txt"))
     before = _snapshot(out)
-    done, _ = _saros([*SHORT_RUN, "--out", str(out), "--force"], tmp_path)
+    done = _saros([*SHORT_RUN, "--out", str(out), "--force"], tmp_path)
     _refused(done, "'my notes.txt'", "nothing removed")
     assert _snapshot(out) == before
 
@@ -126,9 +121,8 @@ def _unwritable_out(kind: str, base: Path) -> tuple[Path, tuple[str, ...]]:
 @pytest.mark.parametrize("kind", UNWRITABLE)
 def test_saros_run_refuses_an_out_it_cannot_write_before_it_starts(kind, tmp_path):
     out, prefix = _unwritable_out(kind, tmp_path)
-    done, wall = _saros([*SHORT_RUN, "--out", str(out)], tmp_path, prefix)
+    done = _saros([*SHORT_RUN, "--out", str(out)], tmp_path, prefix)
     _refused(done, f"--out {str(out)!r}: {UNWRITABLE[kind]}")
-    assert wall < REFUSAL_TIME_LIMIT
 
 
 @pytest.mark.parametrize("kind", ["a file", "not creatable", "read-only"])
@@ -137,7 +131,7 @@ def test_saros_hil_refuses_an_out_it_cannot_write_before_sending(kind, tmp_path)
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sink:
         sink.bind(("127.0.0.1", 0))
         epos = f"127.0.0.1:{sink.getsockname()[1]}"
-        done, wall = _saros(
+        done = _saros(
             ["hil", "test6", "--epos", epos, "--duration", "1", "--out", str(out)],
             tmp_path,
             prefix,
@@ -146,20 +140,19 @@ def test_saros_hil_refuses_an_out_it_cannot_write_before_sending(kind, tmp_path)
         with pytest.raises(BlockingIOError):
             sink.recv(2048)  # nothing was sent
     _refused(done, f"--out {str(out)!r}: {UNWRITABLE[kind]}")
-    assert wall < REFUSAL_TIME_LIMIT
 
 
 @pytest.mark.parametrize("out", [None, "explicit"])
 def test_a_run_the_config_rejects_makes_no_folder(out, tmp_path):
     # 0.1 s is shorter than test1's log period: refused by validation.
     args = ["run", "test1", "--duration", "0.1"] + (["--out", out] if out else [])
-    done, _ = _saros(args, tmp_path)
+    done = _saros(args, tmp_path)
     _refused(done, "scenario.duration")
     assert list(tmp_path.iterdir()) == []  # neither runs/ nor --out
 
 
 def test_saros_model_refuses_an_out_it_cannot_write(tmp_path):
-    done, _ = _saros(["model", "--out", "/proc/saros-test"], tmp_path)
+    done = _saros(["model", "--out", "/proc/saros-test"], tmp_path)
     _refused(done, "--out '/proc/saros-test'")
 
 

@@ -6,6 +6,7 @@ import sys
 from pathlib import Path
 
 from saros_drake import cli_args
+from saros_drake.run_dirs import RUNS_ROOT
 
 EXIT_OK, EXIT_BAD_INPUT = 0, 2
 
@@ -119,7 +120,7 @@ def study_command(args) -> int:
         spec = load_study(args.study)
     except ConfigError as error:
         return _error(error)
-    out_dir = Path(args.out) if args.out else Path("runs") / spec.name
+    out_dir = Path(args.out) if args.out else RUNS_ROOT / spec.name
     if args.rerun is not None:
         return _rerun(spec, out_dir, args)
     try:

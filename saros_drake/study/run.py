@@ -261,9 +261,10 @@ def run_once(spec: StudySpec, case: dict, *, meshcat=None, stop=None):
     closely, draw it in Meshcat, or write every file of ``saros run``.
 
     Without ``meshcat`` it is the run the study measured, bit for bit. With
-    it, the visualizer's publish events (every 1/32 s) end integrator steps
-    where the study's run had none: the same run within the integrator's
-    accuracy (measured: 1.8e-7 rad of a cooperative Test 6's 1.1e-5 rad peak
+    it, the visualizer's publish events (every
+    ``visualization.publish_period``, 1/32 s by default) end integrator
+    steps where the study's run had none: the same run within the
+    integrator's accuracy (measured: 1.8e-7 rad of a cooperative Test 6's 1.1e-5 rad peak
     attitude error, 1e-5 of its actuator energy), not the same bits."""
     from saros_drake.scenarios import advance_batches, build_scenario_diagram, simulate
     from saros_drake.study.dispersions import context_preparation

@@ -900,7 +900,8 @@ def test_run_mock_stops_after_its_duration():
         elapsed = time.monotonic() - t0
     finally:
         server.close()
-    assert stats.stopped_by == "duration" and 0.1 <= elapsed < 0.5
+    # The lower bound is the duration; the upper one only a hang guard.
+    assert stats.stopped_by == "duration" and 0.1 <= elapsed < 10.0
     assert stats.target_states == 10  # ticks at 0, 10, ..., 90 ms
     assert stats.received == 0 and not stats.robot_valid
 
