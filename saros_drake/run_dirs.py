@@ -1,10 +1,11 @@
 """New run folders, ``runs/<name>-<YYYYmmdd-HHMMSS>``: one per run, never shared.
 
 ``saros run`` (through ``outputs.run_files``) and ``saros epos-mock`` name
-their folders so. ``saros study`` and ``saros model`` write under the same
-``RUNS_ROOT`` in a folder without a time stamp: a study started again with
-the same command must find its own folder to continue it. The emulator runs on the EPOS host, which has no pydrake:
-this module imports the standard library only.
+their folders so. ``saros study`` writes to ``RUNS_ROOT/<study name>``,
+without a time stamp: a study started again with the same command must find
+its own folder to continue it; ``saros model`` writes its one picture to
+``RUNS_ROOT`` itself. The emulator runs on the EPOS host, which has no
+pydrake: this module imports the standard library only.
 """
 
 import datetime
