@@ -104,6 +104,9 @@ from saros_drake.systems.joint_reference import output_sizes as joint_reference_
 from saros_drake.systems.joint_trajectory import JointTrajectoryGenerator
 from saros_drake.systems.monitors import ChaserMonitor
 
+# The exported ports in port order (the order of the registry, signals.py,
+# is the log's column order); tests/test_signals.py checks the two name
+# the same ports with the same sizes.
 INPUT_NAMES = (
     "attitude_command",
     "attitude_feedforward_torque",

@@ -14,21 +14,24 @@ from pydrake.systems.framework import (
 
 from saros_drake.kinematics import attitude_angles_unchecked
 from saros_drake.model import ChaserHandles
+from saros_drake.signals import SIGNALS
 
-#: What the controllers sample every period: name -> size.
+#: What the controllers sample every period: name -> size (the registry's).
 SATELLITE_SIGNALS = {
-    "attitude_angles": 3,
-    "satellite_angular_velocity": 3,
+    name: SIGNALS[name].size for name in ("attitude_angles", "satellite_angular_velocity")
 }
 #: What the plots and criteria need besides, in the column order of
-#: :meth:`ChaserMonitor.derived_signals`: name -> size.
+#: :meth:`ChaserMonitor.derived_signals`: name -> size (the registry's).
 MONITOR_DERIVED_SIGNALS = {
-    "robot_force_on_satellite": 3,
-    "robot_torque_on_satellite": 3,
-    "ensemble_com_W": 3,
-    "ensemble_inertia_S": 9,
-    "end_effector_position_W": 3,
-    "distance_error": 1,
+    name: SIGNALS[name].size
+    for name in (
+        "robot_force_on_satellite",
+        "robot_torque_on_satellite",
+        "ensemble_com_W",
+        "ensemble_inertia_S",
+        "end_effector_position_W",
+        "distance_error",
+    )
 }
 
 

@@ -32,21 +32,25 @@ from saros_drake.outputs.figures import (
 from saros_drake.outputs.run_files import write_run_files
 from saros_drake.scenarios import resolve_scenario
 
-DOCUMENTED = {
-    "roll": "roll.png",
-    "pitch": "pitch.png",
-    "yaw": "yaw.png",
-    "actuator_torque": "actuator_torque.png",
-    "robot_torque_on_satellite": "robot_torque_on_satellite.png",
-    "robot_torque_on_satellite_3d": "robot_torque_on_satellite_3d.png",
-    "triggers": "triggers.png",
-    "joint_positions": "joint_positions.png",
-    "joint_velocities": "joint_velocities.png",
-    "joint_accelerations": "joint_accelerations.png",
-    "distance_error": "distance_error.png",
-    "ensemble_inertia": "ensemble_inertia.png",
-    "ensemble_com_3d": "ensemble_com_3d.png",
-}
+README = Path(__file__).resolve().parents[2] / "README.md"
+
+
+def _readme_figures() -> list[str]:
+    """The .png files of the README's "What a run writes" table, in its
+    order; ``..._3d.png`` stands for the name in front of it with ``_3d``."""
+    section = README.read_text().split("## What a run writes\n")[1].split("\n## ")[0]
+    names = []
+    for row in section.splitlines():
+        for name in re.findall(r"`([^`]+\.png)`", row.split("|")[1] if "|" in row else ""):
+            if name.startswith("..."):
+                name = names[-1].removesuffix(".png") + name.removeprefix("...")
+            names.append(name)
+    return names
+
+
+#: The figures a run writes, kind -> file name (checked against the README
+#: by the first test below).
+DOCUMENTED = FIGURE_FILES
 DURATION = 15.0  # s: test6's robot starts at 2 s, so the arm moves in the window.
 
 
@@ -87,7 +91,8 @@ def _assert_readable_picture(path, *, min_coloured=0.0):
 
 def test_kinds_and_file_names_are_the_documented_ones(written):
     out_dir, paths, _, _ = written
-    assert FIGURE_FILES == DOCUMENTED
+    assert list(FIGURE_FILES.values()) == _readme_figures()
+    assert all(name == f"{kind}.png" for kind, name in FIGURE_FILES.items())
     assert list(paths) == list(DOCUMENTED)
     for kind, path in paths.items():
         assert path == out_dir / DOCUMENTED[kind]
