@@ -1,6 +1,6 @@
 """The scenario schema, read from the config dataclasses themselves.
 
-A field's meaning and unit is its ``#:`` comment in ``saros_drake/config.py``
+A field's meaning and unit is its ``#:`` comment in ``saros_drake/config/tree.py``
 (Sphinx's convention), read from the source once; a field on the line right
 after another, without a comment of its own, shares that one's (the pairs
 ``workspace_min_F`` and ``workspace_max_F``). A section's is the first
@@ -32,13 +32,13 @@ from saros_drake.config import (
     DRAKE_SECTIONS,
     METRIC_MEANINGS,
     SarosConfig,
-    _optional_inner,
     angle_fields,
     config_data,
     in_degrees,
     section_fields,
     yaml_flow,
 )
+from saros_drake.config.typecheck import optional_inner
 from saros_drake.signals import LOG_SIGNALS
 
 #: Longest line the template and the comments in it are wrapped to.
@@ -92,7 +92,7 @@ def _is_section(hint) -> bool:
 
 def type_name(hint) -> str:
     """A field's annotation in words: ``list of float``, ``bool or null``."""
-    inner = _optional_inner(hint)
+    inner = optional_inner(hint)
     if inner is not None:
         return f"{type_name(inner)} or null"
     if typing.get_origin(hint) is list:
@@ -142,9 +142,9 @@ def section_defaults(path: str, cls: type) -> dict:
 
 def config_data_of(section) -> dict:
     """A section object as YAML data (what :func:`config_data` holds)."""
-    from saros_drake.config import _plain
+    from saros_drake.config import plain_data
 
-    return _plain(section)
+    return plain_data(section)
 
 
 def shown(cls: type, name: str, value):
@@ -249,7 +249,7 @@ def schema_markdown() -> str:
     out = [
         "# Scenario files: every key",
         "",
-        "<!-- Generated from the dataclasses of saros_drake/config.py (their #: comments) by",
+        "<!-- Generated from the dataclasses of saros_drake/config/tree.py (their #: comments) by",
         "`python -m saros_drake.schema > docs/scenario-schema.md`; tests/test_schema_doc.py",
         "fails while this file differs from what that prints. Edit the comments, not this. -->",
         "",
