@@ -16,25 +16,25 @@ import os
 import select
 import signal
 import sys
-import time
 from pathlib import Path
 
-from saros_drake import cli_args
-from saros_drake.run_dirs import RUNS_ROOT
-
-EXIT_OK = 0
-EXIT_CRITERIA_FAILED = 1
-EXIT_BAD_INPUT = 2
-EXIT_ABORTED = 3
-#: A command stopped by a signal exits with this plus the signal's number.
-EXIT_SIGNAL_BASE = 128
-EXIT_CODES = (
-    "Exit codes: 0 every criterion passed; 1 a criterion failed or the simulation stopped "
-    "on an error; 2 bad input (nothing run, no folder made); 3 the run was aborted "
-    "(saros hil: deadline misses); 130 stopped by SIGINT (Ctrl-C), 143 by SIGTERM: the run "
-    "stops after its current simulated second and still writes its files, marked "
-    "INTERRUPTED (a second signal stops at once)."
+from saros_drake import cli_args, cli_hil
+from saros_drake.cli_common import (
+    EXIT_ABORTED,
+    EXIT_BAD_INPUT,
+    EXIT_CODES,
+    EXIT_OK,
+    EXIT_SIGNAL_BASE,
+    FORCE_HELP,
+    Interruption,
+    ProgressBar,
+    exit_code_of,
+    print_judgement,
+    run_dir,
+    stopped_by_signals,
+    verdict,
 )
+from saros_drake.run_dirs import RUNS_ROOT
 
 DEFAULT_SCENARIO = "simulation5"
 
@@ -43,121 +43,6 @@ DEFAULT_SCENARIO = "simulation5"
 _Parser = cli_args.Parser
 
 
-class ProgressBar:
-    """Simulated time against the scenario's duration, on a terminal only.
-
-    Quiet when ``stream`` is not a terminal, and until the run has taken
-    ``delay`` seconds of wall time (short runs print nothing).
-    """
-
-    def __init__(self, stream=sys.stderr, *, delay: float = 2.0, width: int = 40):
-        self._stream = stream
-        self._enabled = hasattr(stream, "isatty") and stream.isatty()
-        self._delay = delay
-        self._width = width
-        self._start = time.monotonic()
-        self._line_open = False  # a bar drawn, its line not ended
-
-    def __call__(self, sim_time: float, duration: float) -> None:
-        if not self._enabled:
-            return
-        elapsed = time.monotonic() - self._start
-        if elapsed < self._delay and sim_time < duration:
-            return
-        if not self._line_open and sim_time >= duration:
-            return  # finished before the delay: stay quiet
-        filled = int(self._width * sim_time / duration)
-        bar = "#" * filled + "." * (self._width - filled)
-        self._stream.write(
-            f"\r[{bar}] {sim_time:7.1f} / {duration:g} s simulated, {elapsed:5.1f} s"
-        )
-        self._line_open = sim_time < duration
-        if sim_time >= duration:
-            self._stream.write("\n")
-        self._stream.flush()
-
-    def close(self) -> None:
-        """Ends the bar's line if a run stopped before its end left it open."""
-        if self._line_open:
-            self._stream.write("\n")
-            self._stream.flush()
-            self._line_open = False
-
-
-class Interruption:
-    """SIGINT and SIGTERM while a command runs, from ``with`` to its end.
-
-    The first signal is only recorded (a handler does nothing else): the
-    run polls :meth:`reason` after every simulated second, stops there and
-    still writes its files. A second one raises KeyboardInterrupt, to stop
-    at once. The handlers that were there before are restored at the end.
-    """
-
-    SIGNALS = (signal.SIGINT, signal.SIGTERM)
-
-    def __init__(self):
-        self.signum: int | None = None
-        self._previous = {}
-
-    def __enter__(self) -> "Interruption":
-        for signum in self.SIGNALS:
-            self._previous[signum] = signal.signal(signum, self._record)
-        return self
-
-    def __exit__(self, *exc_info) -> None:
-        for signum, handler in self._previous.items():
-            signal.signal(signum, handler)
-
-    def _record(self, signum, frame) -> None:
-        if self.signum is not None:
-            raise KeyboardInterrupt
-        self.signum = signum
-
-    def reason(self) -> str:
-        """The signal's name ("SIGINT"), or "" while none came."""
-        return signal.Signals(self.signum).name if self.signum is not None else ""
-
-    @property
-    def exit_code(self) -> int:
-        return EXIT_SIGNAL_BASE + self.signum
-
-
-def _stopped_by_signals(handler):
-    """A command that SIGINT and SIGTERM stop cleanly: ``handler(args,
-    interruption)`` polls the :class:`Interruption` and returns an exit code;
-    a second signal ends it with one line and 128 + the first's number."""
-
-    @functools.wraps(handler)
-    def command(args) -> int:
-        with Interruption() as interruption:
-            try:
-                return handler(args, interruption)
-            except KeyboardInterrupt:
-                print(
-                    f"saros {args.command}: stopped at once by a second {interruption.reason()}: "
-                    "no protocol.md (a file already in the run's folder is whole)",
-                    file=sys.stderr,
-                )
-                return interruption.exit_code
-
-    return command
-
-
-def _exit_code(result, interruption: Interruption | None = None) -> int:
-    """The exit code of a run that wrote its files: 128 + the signal's
-    number if one came, even once the simulation had ended (a shell then
-    stops its script, as for a killed process); 3 for an aborted run; 0 or 1
-    by the criteria."""
-    from saros_drake.scenarios import ABORTED
-
-    if interruption is not None and interruption.signum is not None:
-        return interruption.exit_code
-    if result.stopped == ABORTED:
-        return EXIT_ABORTED
-    return EXIT_OK if result.passed else EXIT_CRITERIA_FAILED
-
-
-_duration = cli_args.duration
 #: The slowest pacing --realtime-rate takes (0 aside): slower, a 320 s scenario
 #: would take more than 3 days of wall time.
 MIN_REALTIME_RATE = 1e-3
@@ -200,41 +85,81 @@ def _figure_dpi(text: str) -> float:
         raise argparse.ArgumentTypeError(str(error)) from None
 
 
-def _key_file(text: str) -> str:
-    """A shared secret's file, read and checked as saros hil and the emulator do."""
-    from saros_drake.hil.auth import load_key
+def _add_run(commands) -> None:
+    run = commands.add_parser(
+        "run",
+        help="run a scenario and write its log, figures, replay and test protocol",
+        description=(
+            "Run a scenario (a shipped name from 'saros list' or a YAML file) and write "
+            "log.csv, log.npz, the chapter-3 figures (PNG), replay.html and protocol.md "
+            "into its output directory."
+        ),
+        epilog=EXIT_CODES,
+    )
+    run.add_argument(
+        "scenario",
+        nargs="?",
+        type=cli_args.name_or_path,
+        default=DEFAULT_SCENARIO,
+        help=f"shipped scenario name or path to a scenario YAML (default: {DEFAULT_SCENARIO})",
+    )
+    run.add_argument(
+        "--out",
+        type=cli_args.out_dir,
+        metavar="DIR",
+        help="output directory, a new one (default: runs/<scenario>-<timestamp>/)",
+    )
+    run.add_argument("--force", action="store_true", help=FORCE_HELP)
+    run.add_argument(
+        "--meshcat",
+        action="store_true",
+        help="show the run live in one Meshcat server (localhost), paced at real time "
+        "unless --realtime-rate says otherwise; the server then shows the replay and, "
+        "when stdin is a terminal, stays up until Enter",
+    )
+    run.add_argument(
+        "--realtime-rate",
+        type=_realtime_rate,
+        default=None,
+        metavar="R",
+        help="pace the simulation at R times wall time (default 0: as fast as possible; "
+        f"{MESHCAT_REALTIME_RATE:g} with --meshcat)",
+    )
+    run.add_argument("--no-replay", action="store_true", help="do not write replay.html")
+    run.add_argument(
+        "--duration",
+        type=cli_args.duration,
+        metavar="S",
+        help="end after S simulated seconds (events and criteria beyond are dropped)",
+    )
+    run.add_argument(
+        "--set",
+        action="append",
+        dest="overrides",
+        metavar="PATH=VALUE",
+        help="override a field of the scenario by its dotted path, VALUE in YAML "
+        "(repeatable): --set attitude_control.kp=[50,50,50] --set "
+        "scenario.criteria[0].threshold=2e-3; 'saros show' lists every field",
+    )
+    run.add_argument(
+        "--format",
+        type=_figure_formats,
+        # A tuple, not "png": argparse would pass a text default through the
+        # type, importing matplotlib for every command line.
+        default=("png",),
+        metavar="FORMATS",
+        help="the figures' file formats, comma-separated, of png, svg, pdf (default: png)",
+    )
+    run.add_argument(
+        "--dpi",
+        type=_figure_dpi,
+        metavar="N",
+        help="resolution of the PNG figures in dots per inch, 30 to 600 (default 150)",
+    )
+    run.set_defaults(handler=_run)
 
-    cli_args.existing_file(text)
-    try:
-        load_key(text)
-    except ValueError as error:
-        raise argparse.ArgumentTypeError(str(error)) from None
-    return text
 
-
-#: Most runs per scenario of saros bench (each one a whole scenario).
-MAX_REPEATS = 1000
-
-
-def _print_judgement(result) -> None:
-    """A FATAL line if the run stopped early, then every criterion, with its
-    units as the protocol states them."""
-    from saros_drake.outputs.protocol import measured_text, quantity
-
-    if result.error:
-        print(f"FATAL: {result.error}")
-    for criterion in result.criteria:
-        if not criterion.evaluated:
-            print(f"  -    {criterion.name}: not evaluated (its window was not reached)")
-            continue
-        status = "pass" if criterion.passed else "FAIL"
-        print(
-            f"  {status:4} {criterion.name}: {measured_text(criterion)} "
-            f"{criterion.comparison} {quantity(criterion.threshold, criterion)}"
-        )
-
-
-@_stopped_by_signals
+@stopped_by_signals
 def _run(args, interruption: Interruption) -> int:
     from saros_drake.config import ConfigError, apply_overrides
     from saros_drake.outputs.run_files import write_run_files
@@ -270,7 +195,7 @@ def _run(args, interruption: Interruption) -> int:
         return interruption.exit_code
     # From here on a folder exists, and whatever stops the run, it gets a
     # consistent set of files.
-    out_dir = _run_dir(args, config.scenario.name)
+    out_dir = run_dir(args, config.scenario.name)
     if out_dir is None:
         return EXIT_BAD_INPUT
 
@@ -304,8 +229,8 @@ def _run(args, interruption: Interruption) -> int:
         f"simulated {result.sim_time:g} s in {result.wall_time:.2f} s "
         f"({result.realtime_factor:.4g}x real time)"
     )
-    _print_judgement(result)
-    print(f"{_verdict(result)}: outputs in {out_dir}/")
+    print_judgement(result)
+    print(f"{verdict(result)}: outputs in {out_dir}/")
     print(f"  protocol: {files['protocol']}")
     print(f"  log:      {files['log']} (and log.npz)")
     if "replay" in files:
@@ -316,7 +241,7 @@ def _run(args, interruption: Interruption) -> int:
         _keep_meshcat(meshcat, files.get("replay"), interruption)
     if interruption.signum is not None and not result.stopped:
         print(f"{interruption.reason()} came after the simulation's end: the run is complete")
-    return _exit_code(result, interruption)
+    return exit_code_of(result, interruption)
 
 
 def _keep_meshcat(meshcat, replay: Path | None, interruption: Interruption) -> None:
@@ -345,141 +270,6 @@ def _keep_meshcat(meshcat, replay: Path | None, interruption: Interruption) -> N
             return
 
 
-def _run_dir(args, scenario_name: str) -> Path | None:
-    """The new folder of ``saros run`` or ``saros hil`` (``--out``, ``--force``),
-    or None after one line on stderr saying why it cannot take the run."""
-    from saros_drake.outputs.run_files import RunDirError, create_run_dir
-
-    try:
-        return create_run_dir(Path(args.out) if args.out else None, scenario_name, force=args.force)
-    except RunDirError as error:
-        where = f"--out {args.out!r}" if args.out else "run folder"
-        print(f"saros {args.command}: error: {where}: {error}", file=sys.stderr)
-        return None
-
-
-def _verdict(result) -> str:
-    """PASS or FAIL, or why the run stopped early (INTERRUPTED, ABORTED, ERROR)."""
-    return result.stopped or ("PASS" if result.passed else "FAIL")
-
-
-#: The options of ``saros hil`` that set a field of the link (dest, field).
-_LINK_OPTIONS = {
-    "epos": "epos_address",
-    "listen": "listen_address",
-    "peer": "peer",
-    "interface": "interface",
-    "key_file": "key_file",
-}
-
-
-@_stopped_by_signals
-def _hil(args, interruption: Interruption) -> int:
-    from saros_drake.config import ConfigError
-    from saros_drake.hil.diagram import HilLink
-    from saros_drake.hil.record import RECORD_FILE
-    from saros_drake.hil.run import (
-        hil_config,
-        run_hil,
-        timing_markdown,
-        write_link_record,
-        write_timing_csv,
-    )
-    from saros_drake.outputs.protocol import ProtocolExtras
-    from saros_drake.outputs.run_files import write_run_files
-
-    # Everything is checked before anything is sent: the scenario, each
-    # option (named in the error); the link's addresses are resolved and
-    # its sockets bound; then the output folder is made.
-    try:
-        config = hil_config(args.scenario, duration=args.duration)
-    except ConfigError as error:
-        print(f"saros hil: error: {error}", file=sys.stderr)
-        return EXIT_BAD_INPUT
-    names = {}
-    for dest, name in _LINK_OPTIONS.items():
-        value = getattr(args, dest)
-        if value is not None:
-            setattr(config.hil, name, value)
-            names[name] = "--" + dest.replace("_", "-")
-    try:
-        link = HilLink.open(config, names)
-    except ConfigError as error:
-        print(f"saros hil: error: {error}", file=sys.stderr)
-        return EXIT_BAD_INPUT
-    try:
-        out_dir = _run_dir(args, f"hil-{config.scenario.name}")
-        if out_dir is None:
-            return EXIT_BAD_INPUT
-        try:
-            # A signal ends the run at the next cycle (the facility told by
-            # an ABORTING datagram); its files are still written.
-            hil = run_hil(config, link=link, stop=interruption.reason)
-        except KeyboardInterrupt:
-            with contextlib.suppress(OSError):
-                out_dir.rmdir()  # a second signal before any file: no empty folder
-            raise
-    finally:
-        link.close()
-    result = hil.result
-    extras = ProtocolExtras(
-        sections={"Real time and the EPOS link": timing_markdown(hil)},
-        remarks=f"HIL run against {result.config.hil.epos_address}",
-    )
-    files = write_run_files(
-        result,
-        out_dir,
-        replay=not args.no_replay,
-        extras=extras,
-        more_files=lambda folder: {
-            "timing": write_timing_csv(hil, folder / "timing.csv"),
-            "link_record": write_link_record(hil, folder / RECORD_FILE),
-        },
-    )
-    print("\n".join(hil.summary_lines()))
-    _print_judgement(result)
-    print(
-        f"{_verdict(result)}: outputs in {out_dir}/ "
-        f"(protocol {files['protocol'].name}, {files['timing'].name})"
-    )
-    return _exit_code(result, interruption)
-
-
-def _replay(args) -> int:
-    from saros_drake.config import ConfigError
-    from saros_drake.hil.replay import prepare_replay, run_replay
-    from saros_drake.outputs.protocol import ProtocolExtras
-    from saros_drake.outputs.run_files import RunDirError, create_run_dir, write_run_files
-
-    run_dir = Path(args.run_dir)
-    try:
-        prepared = prepare_replay(run_dir, key_file=args.key_file)
-    except ConfigError as error:
-        print(f"saros replay: error: {error}", file=sys.stderr)
-        return EXIT_BAD_INPUT
-    try:  # next to the run it replays, unless --out says where
-        out_dir = create_run_dir(
-            Path(args.out) if args.out else None,
-            f"{run_dir.resolve().name}-replay",
-            force=args.force,
-            root=run_dir.resolve().parent,
-        )
-    except RunDirError as error:
-        where = f"--out {args.out!r}" if args.out else "run folder"
-        print(f"saros replay: error: {where}: {error}", file=sys.stderr)
-        return EXIT_BAD_INPUT
-    replay = run_replay(prepared)
-    extras = ProtocolExtras(
-        sections={"Replay of a HIL run": replay.markdown()},
-        remarks=f"offline replay of the HIL run in {run_dir} (no facility, no sockets)",
-    )
-    files = write_run_files(replay.result, out_dir, replay=not args.no_replay, extras=extras)
-    print("\n".join(replay.lines()))
-    _print_judgement(replay.result)
-    print(f"{_verdict(replay.result)}: outputs in {out_dir}/ (protocol {files['protocol'].name})")
-    return _exit_code(replay.result) if replay.reproduced else EXIT_CRITERIA_FAILED
-
-
 def _until_the_reader_stops(handler):
     """A command that only prints, ended quietly with exit 0 when its reader
     stops early (``saros list | head -1``), as git's commands end, instead of
@@ -500,6 +290,11 @@ def _until_the_reader_stops(handler):
     return command
 
 
+def _add_list(commands) -> None:
+    listing = commands.add_parser("list", help="list the shipped scenarios")
+    listing.set_defaults(handler=_list)
+
+
 @_until_the_reader_stops
 def _list(args) -> int:
     from saros_drake.scenarios import list_scenarios, resolve_scenario
@@ -508,6 +303,25 @@ def _list(args) -> int:
         scenario = resolve_scenario(name).scenario
         print(f"{name:<12} {scenario.duration:6g} s  {scenario.description}")
     return EXIT_OK
+
+
+def _add_show(commands) -> None:
+    show = commands.add_parser(
+        "show",
+        help="print a scenario as a YAML file to edit, every field with its unit",
+        description=(
+            "Print a scenario (a shipped name or a YAML file) with every field of its "
+            "configuration, each with its meaning and unit as a comment. Saved to a file, it "
+            "runs as it is: saros show test6 > my.yaml; saros run my.yaml. Every key: "
+            "docs/scenario-schema.md."
+        ),
+    )
+    show.add_argument(
+        "scenario",
+        type=cli_args.name_or_path,
+        help="shipped scenario name or path to a scenario YAML",
+    )
+    show.set_defaults(handler=_show)
 
 
 @_until_the_reader_stops
@@ -525,6 +339,20 @@ def _show(args) -> int:
     return EXIT_OK
 
 
+def _add_model(commands) -> None:
+    model = commands.add_parser(
+        "model", help="print the chaser's mass properties and draw it at theta = 0"
+    )
+    model.add_argument(
+        "--out",
+        type=cli_args.out_dir,
+        default=str(RUNS_ROOT),
+        metavar="DIR",
+        help="directory for chaser.png",
+    )
+    model.set_defaults(handler=_model)
+
+
 def _model(args) -> int:
     from saros_drake.outputs.model_picture import chaser_summary, draw_chaser, format_summary
 
@@ -540,6 +368,64 @@ def _model(args) -> int:
     print(format_summary(chaser_summary()))
     print(f"picture of the chaser at theta = 0: {path}")
     return EXIT_OK
+
+
+#: Most runs per scenario of saros bench (each one a whole scenario).
+MAX_REPEATS = 1000
+
+
+def _add_bench(commands) -> None:
+    bench = commands.add_parser(
+        "bench", help="simulated seconds per wall second of each scenario, and where time goes"
+    )
+    bench.add_argument(
+        "scenarios",
+        nargs="*",
+        type=cli_args.name_or_path,
+        help="scenario names (default: all shipped), or 'hil' for the real-time benchmark",
+    )
+    bench.add_argument(
+        "--duration",
+        type=cli_args.duration,
+        default=60.0,
+        metavar="S",
+        help="length of each 'bench hil' run (default 60 s)",
+    )
+    bench.add_argument(
+        "--repeats",
+        # At most MAX_REPEATS here; >= 1 is bench_scenarios' own check.
+        type=cli_args.whole_number(None, MAX_REPEATS),
+        default=3,
+        metavar="N",
+        help=f"runs per scenario, at most {MAX_REPEATS}; the speed is that of the fastest "
+        "(default 3)",
+    )
+    bench.add_argument(
+        "--no-profile", action="store_true", help="skip the per-system time breakdown"
+    )
+    bench.add_argument(
+        "--prediction",
+        action="store_true",
+        help="with 'hil': the target predictor's acceptance, two runs of 21 s against "
+        "saros epos-mock --latency 0.02 with the target moving at 1 cm/s for 20 s, "
+        "with and without hil.target_prediction, and their tracking errors",
+    )
+    bench.add_argument(
+        "--soak",
+        type=cli_args.duration,
+        default=None,
+        metavar="S",
+        help="with 'hil': one saros hil run of Test 6 lasting S s (e.g. 600) against saros "
+        "epos-mock with stress-ng --cpu 1 running; exit 3 if it aborted",
+    )
+    bench.add_argument(
+        "--runs",
+        type=cli_args.whole_number(4, 1_000_000),
+        default=2000,
+        metavar="N",
+        help="with 'study': the Monte Carlo's runs (default 2000, as its target says)",
+    )
+    bench.set_defaults(handler=_bench)
 
 
 def _bench(args) -> int:
@@ -586,10 +472,12 @@ def _bench(args) -> int:
     return EXIT_OK
 
 
-_FORCE_HELP = (
-    "let --out be a folder that holds an earlier run: its files are removed first "
-    "(a folder holding anything else is refused)"
-)
+def _add_epos_mock(commands) -> None:
+    # Listed here for 'saros --help'; its arguments are the emulator's own
+    # parser's (main hands them over before this parser sees them).
+    commands.add_parser(
+        "epos-mock", help="emulate the EPOS facility on loopback (see saros epos-mock --help)"
+    )
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -604,268 +492,18 @@ def build_parser() -> argparse.ArgumentParser:
     )
     commands = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
 
-    run = commands.add_parser(
-        "run",
-        help="run a scenario and write its log, figures, replay and test protocol",
-        description=(
-            "Run a scenario (a shipped name from 'saros list' or a YAML file) and write "
-            "log.csv, log.npz, the chapter-3 figures (PNG), replay.html and protocol.md "
-            "into its output directory."
-        ),
-        epilog=EXIT_CODES,
-    )
-    run.add_argument(
-        "scenario",
-        nargs="?",
-        type=cli_args.name_or_path,
-        default=DEFAULT_SCENARIO,
-        help=f"shipped scenario name or path to a scenario YAML (default: {DEFAULT_SCENARIO})",
-    )
-    run.add_argument(
-        "--out",
-        type=cli_args.out_dir,
-        metavar="DIR",
-        help="output directory, a new one (default: runs/<scenario>-<timestamp>/)",
-    )
-    run.add_argument("--force", action="store_true", help=_FORCE_HELP)
-    run.add_argument(
-        "--meshcat",
-        action="store_true",
-        help="show the run live in one Meshcat server (localhost), paced at real time "
-        "unless --realtime-rate says otherwise; the server then shows the replay and, "
-        "when stdin is a terminal, stays up until Enter",
-    )
-    run.add_argument(
-        "--realtime-rate",
-        type=_realtime_rate,
-        default=None,
-        metavar="R",
-        help="pace the simulation at R times wall time (default 0: as fast as possible; "
-        f"{MESHCAT_REALTIME_RATE:g} with --meshcat)",
-    )
-    run.add_argument("--no-replay", action="store_true", help="do not write replay.html")
-    run.add_argument(
-        "--duration",
-        type=_duration,
-        metavar="S",
-        help="end after S simulated seconds (events and criteria beyond are dropped)",
-    )
-    run.add_argument(
-        "--set",
-        action="append",
-        dest="overrides",
-        metavar="PATH=VALUE",
-        help="override a field of the scenario by its dotted path, VALUE in YAML "
-        "(repeatable): --set attitude_control.kp=[50,50,50] --set "
-        "scenario.criteria[0].threshold=2e-3; 'saros show' lists every field",
-    )
-    run.add_argument(
-        "--format",
-        type=_figure_formats,
-        # A tuple, not "png": argparse would pass a text default through the
-        # type, importing matplotlib for every command line.
-        default=("png",),
-        metavar="FORMATS",
-        help="the figures' file formats, comma-separated, of png, svg, pdf (default: png)",
-    )
-    run.add_argument(
-        "--dpi",
-        type=_figure_dpi,
-        metavar="N",
-        help="resolution of the PNG figures in dots per inch, 30 to 600 (default 150)",
-    )
-    run.set_defaults(handler=_run)
-
-    hil = commands.add_parser(
-        "hil",
-        help="run a scenario in real time with the EPOS facility (or saros epos-mock)",
-        description=(
-            "Run a scenario at real-time rate 1.0, streaming the chaser state to EPOS at "
-            "250 Hz and taking target states back; writes the run's files plus timing.csv."
-        ),
-        epilog="Exit codes: 0 all criteria passed; 1 a criterion failed or no target state "
-        "from the facility was ever accepted (open loop); 2 bad input (checked before anything "
-        "is sent); 3 the run aborted on deadline misses (hil.miss_policy); 130 SIGINT, 143 "
-        "SIGTERM (the run stops at the next cycle, telling the facility, and its files are "
-        "written, the protocol marked INTERRUPTED; a second signal stops at once).",
-    )
-    hil.add_argument(
-        "scenario",
-        nargs="?",
-        default="test6",
-        help="shipped scenario name or YAML path (default: test6)",
-    )
-    hil.add_argument(
-        "--epos",
-        metavar="HOST:PORT",
-        help="where chaser states are sent (default: hil.epos_address, 127.0.0.1:25000)",
-    )
-    hil.add_argument(
-        "--listen",
-        metavar="HOST:PORT",
-        help="receive target states on a socket of their own (default: on the socket "
-        "chaser states are sent from, so the facility answers to the sender, as with RSI)",
-    )
-    hil.add_argument(
-        "--peer",
-        metavar="HOST[:PORT]",
-        help="the only sender of target states accepted (default: exactly --epos; "
-        "HOST alone: any port of that host)",
-    )
-    hil.add_argument(
-        "--interface",
-        metavar="HOST",
-        help="local address every socket binds to (default: hil.interface, 127.0.0.1)",
-    )
-    hil.add_argument(
-        "--key-file",
-        metavar="FILE",
-        help="shared secret (>= 32 bytes): sign and check every datagram with HMAC-SHA256; "
-        "give saros epos-mock the same file",
-    )
-    hil.add_argument(
-        "--duration",
-        type=_duration,
-        metavar="S",
-        help="stop after S simulated seconds (default: the scenario's)",
-    )
-    hil.add_argument(
-        "--out",
-        metavar="DIR",
-        help="output directory, a new one (default: runs/hil-<scenario>-<timestamp>/)",
-    )
-    hil.add_argument("--force", action="store_true", help=_FORCE_HELP)
-    hil.add_argument("--no-replay", action="store_true", help="do not write replay.html")
-    hil.set_defaults(handler=_hil)
-
-    replay = commands.add_parser(
-        "replay",
-        help="run a saros hil run again offline from its link record (no facility)",
-        description=(
-            "Replay the HIL run in RUN_DIR as fast as possible, without sockets: the same "
-            "diagram, its receiver fed with the datagrams of RUN_DIR/link_record.npz at the "
-            "simulated times they were consumed at; every logged signal is compared with "
-            "RUN_DIR/log.npz. Writes its own run folder (log, figures, protocol)."
-        ),
-        epilog="Exit codes: 0 reproduced and all criteria passed, 1 not reproduced (beyond "
-        "1e-9) or a criterion failed, 2 bad input (no record, a signed run without its key), "
-        "3 the replayed run aborted.",
-    )
-    replay.add_argument(
-        "run_dir",
-        type=cli_args.a_path,
-        metavar="RUN_DIR",
-        help="the folder of a saros hil run",
-    )
-    replay.add_argument(
-        "--out",
-        type=cli_args.out_dir,
-        metavar="DIR",
-        help="output directory, a new one (default: RUN_DIR-replay-<timestamp>/ next to it)",
-    )
-    replay.add_argument("--force", action="store_true", help=_FORCE_HELP)
-    replay.add_argument(
-        "--key-file",
-        type=_key_file,
-        metavar="FILE",
-        help="the shared secret of a signed run (default: its own)",
-    )
-    replay.add_argument("--no-replay", action="store_true", help="do not write replay.html")
-    replay.set_defaults(handler=_replay)
-
-    # Listed here for 'saros --help'; its arguments are the emulator's own
-    # parser's (main hands them over before this parser sees them).
-    commands.add_parser(
-        "epos-mock", help="emulate the EPOS facility on loopback (see saros epos-mock --help)"
-    )
-
-    listing = commands.add_parser("list", help="list the shipped scenarios")
-    listing.set_defaults(handler=_list)
-
-    show = commands.add_parser(
-        "show",
-        help="print a scenario as a YAML file to edit, every field with its unit",
-        description=(
-            "Print a scenario (a shipped name or a YAML file) with every field of its "
-            "configuration, each with its meaning and unit as a comment. Saved to a file, it "
-            "runs as it is: saros show test6 > my.yaml; saros run my.yaml. Every key: "
-            "docs/scenario-schema.md."
-        ),
-    )
-    show.add_argument(
-        "scenario",
-        type=cli_args.name_or_path,
-        help="shipped scenario name or path to a scenario YAML",
-    )
-    show.set_defaults(handler=_show)
-
-    model = commands.add_parser(
-        "model", help="print the chaser's mass properties and draw it at theta = 0"
-    )
-    model.add_argument(
-        "--out",
-        type=cli_args.out_dir,
-        default=str(RUNS_ROOT),
-        metavar="DIR",
-        help="directory for chaser.png",
-    )
-    model.set_defaults(handler=_model)
-
-    bench = commands.add_parser(
-        "bench", help="simulated seconds per wall second of each scenario, and where time goes"
-    )
-    bench.add_argument(
-        "scenarios",
-        nargs="*",
-        type=cli_args.name_or_path,
-        help="scenario names (default: all shipped), or 'hil' for the real-time benchmark",
-    )
-    bench.add_argument(
-        "--duration",
-        type=_duration,
-        default=60.0,
-        metavar="S",
-        help="length of each 'bench hil' run (default 60 s)",
-    )
-    bench.add_argument(
-        "--repeats",
-        # At most MAX_REPEATS here; >= 1 is bench_scenarios' own check.
-        type=cli_args.whole_number(None, MAX_REPEATS),
-        default=3,
-        metavar="N",
-        help=f"runs per scenario, at most {MAX_REPEATS}; the speed is that of the fastest "
-        "(default 3)",
-    )
-    bench.add_argument(
-        "--no-profile", action="store_true", help="skip the per-system time breakdown"
-    )
-    bench.add_argument(
-        "--prediction",
-        action="store_true",
-        help="with 'hil': the target predictor's acceptance, two runs of 21 s against "
-        "saros epos-mock --latency 0.02 with the target moving at 1 cm/s for 20 s, "
-        "with and without hil.target_prediction, and their tracking errors",
-    )
-    bench.add_argument(
-        "--soak",
-        type=_duration,
-        default=None,
-        metavar="S",
-        help="with 'hil': one saros hil run of Test 6 lasting S s (e.g. 600) against saros "
-        "epos-mock with stress-ng --cpu 1 running; exit 3 if it aborted",
-    )
-    bench.add_argument(
-        "--runs",
-        type=cli_args.whole_number(4, 1_000_000),
-        default=2000,
-        metavar="N",
-        help="with 'study': the Monte Carlo's runs (default 2000, as its target says)",
-    )
-    bench.set_defaults(handler=_bench)
+    _add_run(commands)
+    cli_hil.add_hil(commands)
+    cli_hil.add_replay(commands)
+    _add_epos_mock(commands)
+    _add_list(commands)
+    _add_show(commands)
+    _add_model(commands)
+    _add_bench(commands)
 
     from saros_drake.study.cli import add_parsers as add_study_parsers
 
-    add_study_parsers(commands, _FORCE_HELP)
+    add_study_parsers(commands, FORCE_HELP)
     return parser
 
 
