@@ -1,4 +1,4 @@
-"""The suite's tiers, assigned by file in one place.
+"""The suite's tiers, assigned by file (or ``file::test``) in one place.
 
 ``make test`` runs every tier (CI); ``make test-fast`` only the deterministic
 one (no marker). The markers:
@@ -35,6 +35,10 @@ TIERS = {
         "study/test_study_bad_input.py",
         "outputs/test_figures.py",
         "test_run_folders.py",
+        # One `saros` process per malformed file (~1 s each, 45 files);
+        # test_load_config_refuses checks every file in-process in the
+        # fast tier.
+        "test_bad_scenario_files.py::test_saros_run_refuses",
     ),
 }
 _TESTS = Path(__file__).resolve().parent
@@ -46,8 +50,13 @@ def pytest_configure(config):
 
 
 def pytest_collection_modifyitems(items):
-    by_file = {_TESTS / path: marker for marker, paths in TIERS.items() for path in paths}
+    by_place = {}
+    for marker, places in TIERS.items():
+        for place in places:
+            path, _, test = place.partition("::")
+            by_place[(_TESTS / path, test or None)] = marker
     for item in items:
-        marker = by_file.get(Path(str(item.fspath)).resolve())
+        path = Path(str(item.fspath)).resolve()
+        marker = by_place.get((path, item.originalname)) or by_place.get((path, None))
         if marker:
             item.add_marker(getattr(pytest.mark, marker))

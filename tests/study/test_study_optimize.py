@@ -127,7 +127,12 @@ def test_rerun_writes_the_runs_outputs(tmp_path):
             {
                 "name": "mc",
                 "scenario": "test6",
-                "duration": 30.0,
+                # Not 30 s: with the satellite's inertia dispersed, the arm
+                # still follows the handle as the attitude settles, and at
+                # 30 s both runs miss the arm-at-rest bound (1.1e-4 and
+                # 1.3e-4 rad/s against 1e-4); at 45 s they are at 6e-7 and
+                # 1.2e-6, so study.md has Pareto-optimal runs to list.
+                "duration": 45.0,
                 "mode": "monte_carlo",
                 "runs": 2,
                 "dispersions": [{"inertia": "satellite", "uniform": [-0.1, 0.1]}],
