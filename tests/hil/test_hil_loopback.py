@@ -426,6 +426,13 @@ _FUZZER = textwrap.dedent(
     import numpy as np
     from saros_drake.hil.wire import TargetState, pack
     target, peer_port, foreign_port = int(sys.argv[1]), int(sys.argv[2]), int(sys.argv[3])
+    deadline = float(sys.argv[4])  # s after the go: the run must still be reading
+    # 20 000 fuzzed datagrams (2 500 of each kind) and 400 replays, a
+    # genuine state with its three attacks after every 40 (100 Hz): 5.1 s.
+    # Not a flood: a busy 2-core machine's receiver judges ~8 000 a second
+    # beside the fuzzer (measured), and one it cannot read in time is a
+    # speed figure, not a rejection to count.
+    FUZZED, BATCH = 20_000, 40
     rng = random.Random(7)
     peer = socket.socket(socket.AF_INET, socket.SOCK_DGRAM); peer.bind(("127.0.0.1", peer_port))
     foreign = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
@@ -446,8 +453,8 @@ _FUZZER = textwrap.dedent(
         if kind == 6: good[0] ^= 0x5A; return bytes(good)
         struct.pack_into("<I", good, 12, 64); return bytes(good)
     sent = dict.fromkeys(("fuzz", "foreign", "genuine", "far", "absurd", "fast"), 0)
-    fuzzed = [fuzz(i) for i in range(100_000)]
-    replays = [fuzzed[rng.randrange(len(fuzzed))] for _ in range(2_000)]
+    fuzzed = [fuzz(i) for i in range(FUZZED)]
+    replays = [fuzzed[rng.randrange(len(fuzzed))] for _ in range(FUZZED // 50)]
     send = lambda sock, datagram, kind: (sock.sendto(datagram, ("127.0.0.1", target)),
                                          sent.__setitem__(kind, sent[kind] + 1))
     sys.stdin.readline()  # go: the run is under way
@@ -456,9 +463,11 @@ _FUZZER = textwrap.dedent(
     sequence = 0
     for i, datagram in enumerate(fuzzed + replays):
         send(peer, datagram, "fuzz")
-        if i % 10 == 0 and i < 100_000:
+        if i % 10 == 0 and i < FUZZED:
             send(foreign, valid(i), "foreign")
-        if i % 200 == 199:  # ~22 000 datagrams per second
+        if i % BATCH == BATCH - 1:  # ~4 500 datagrams per second
+            if time.monotonic() - start > deadline:
+                break
             # The peer's genuine stream at ~100 Hz, and around each genuine
             # state three attacks from the peer's own address: the next
             # number with a point 1 m away (too fast), a number 10^9 (then
@@ -479,12 +488,21 @@ _FUZZER = textwrap.dedent(
 )
 
 
+#: How long the fuzzer sends, from the run's start (the run lasts 8 s).
+FUZZ_SECONDS = 6.0
+
+
 def test_fuzzed_foreign_and_forged_datagrams_are_all_rejected_and_counted(tmp_path):
-    """The fuzzer is the peer: 100 000 fuzzed datagrams and replays of them,
-    10 000 well-formed ones from a foreign port, and, around a genuine stream,
-    the far-ahead-sequence, absurd-target and too-fast attacks from the
-    peer's own address. Exactly the genuine stream is accepted; every other
-    datagram is counted, each attack under its own kind."""
+    """The fuzzer is the peer: up to 20 000 fuzzed datagrams and replays of
+    them, 2 000 well-formed ones from a foreign port, and, around a genuine
+    stream, the far-ahead-sequence, absurd-target and too-fast attacks from
+    the peer's own address. Exactly the genuine stream is accepted; every
+    other datagram is counted, each attack under its own kind.
+
+    The fuzzer stops sending FUZZ_SECONDS into the 8 s run, whatever it has
+    sent by then (all of it, in 5.1 s, unless the machine is slower than
+    that): what is judged is every datagram sent while the run reads, not
+    the machine's speed."""
     listen, peer_port, foreign_port = free_udp_port(), free_udp_port(), free_udp_port()
     script = tmp_path / "fuzzer.py"
     script.write_text(_FUZZER)
@@ -498,7 +516,14 @@ def test_fuzzed_foreign_and_forged_datagrams_are_all_rejected_and_counted(tmp_pa
         peer=f"127.0.0.1:{peer_port}",
     )
     fuzzer = subprocess.Popen(
-        [sys.executable, str(script), str(listen), str(peer_port), str(foreign_port)],
+        [
+            sys.executable,
+            str(script),
+            str(listen),
+            str(peer_port),
+            str(foreign_port),
+            str(FUZZ_SECONDS),
+        ],
         stdin=subprocess.PIPE,
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
@@ -515,7 +540,7 @@ def test_fuzzed_foreign_and_forged_datagrams_are_all_rejected_and_counted(tmp_pa
             fuzzer.kill()
     assert fuzzer.returncode == 0, err
     sent = {k: int(v) for k, v in (item.split("=") for item in out.split())}
-    assert sent["fuzz"] >= 100_000 and sent["foreign"] == 10_000 and sent["genuine"] > 400
+    assert sent["fuzz"] >= 10_000 and sent["foreign"] >= 1_000 and sent["genuine"] > 250
     assert sent["fast"] == sent["far"] == sent["absurd"] == sent["genuine"] - 1
     state = hil.receiver
     print(
