@@ -244,20 +244,7 @@ def add_saros(
     attitude_pid = builder.AddNamedSystem(
         "attitude_pid", AttitudePid(config.attitude_control, chaser.satellite.index())
     )
-    attitude = config.attitude_control
-    feedforward = config.joint_servo.feedforward or attitude.cooperative
-    joint_trajectory = builder.AddNamedSystem(
-        "joint_trajectory",
-        JointTrajectoryGenerator(
-            config.joint_trajectory,
-            initial.joint_positions,
-            dynamics=ArmDynamics(attitude.feedforward_model_error) if feedforward else None,
-            servo_feedforward=config.joint_servo.feedforward,
-            cooperative=attitude.cooperative,
-            feedforward_sampling=attitude.feedforward_sampling,
-            torque_budget=attitude.feedforward_torque_budget * np.asarray(attitude.torque_limit),
-        ),
-    )
+    joint_trajectory = builder.AddNamedSystem("joint_trajectory", _joint_trajectory(config))
     monitor = builder.AddNamedSystem("monitor", ChaserMonitor(plant, chaser))
     target_fanout = builder.AddNamedSystem("target_position_W", PassThrough(3))
     control_fanout = builder.AddNamedSystem("satellite_control_enable", PassThrough(1))
@@ -274,117 +261,19 @@ def add_saros(
     )
     builder.Connect(target_fanout.get_output_port(), monitor.GetInputPort("target_position_W"))
 
-    # Attitude control loop: measured pose and rate in, a pure torque out.
-    builder.Connect(monitor.GetOutputPort("chaser_pose"), attitude_pid.GetInputPort("X_WS"))
-    builder.Connect(
-        monitor.GetOutputPort("satellite_angular_velocity"), attitude_pid.GetInputPort("w_WS_S")
+    _add_attitude_loop(builder, plant, chaser, monitor, attitude_pid)
+    arm = _add_arm_loop(
+        builder,
+        config,
+        plant,
+        chaser,
+        monitor,
+        attitude_pid,
+        joint_trajectory,
+        target_fanout,
+        control_fanout,
     )
-    # The torque in W as the generalized forces of the satellite's free
-    # joint: its first three velocities are w_WS_W and its body origin is
-    # the satellite's CoM, so this is the pure torque of the PID's
-    # ``spatial_force`` without a Python call per integrator stage (a C++
-    # gain on a state output port). The spatial force input stays free.
-    w_start = chaser.satellite.floating_velocities_start_in_v()
-    torque_to_generalized = np.zeros((plant.num_velocities(), 3))
-    torque_to_generalized[w_start : w_start + 3, :] = np.eye(3)
-    attitude_actuation = builder.AddNamedSystem(
-        "attitude_actuation", MatrixGain(torque_to_generalized)
-    )
-    builder.Connect(attitude_pid.GetOutputPort("torque_W"), attitude_actuation.get_input_port())
-    builder.Connect(
-        attitude_actuation.get_output_port(), plant.get_applied_generalized_force_input_port()
-    )
-
-    # Arm: ruckig trajectory from the current pose (dynamic correction), its
-    # plan between samples from the C++ reference, then a continuous C++ PID
-    # servo plus the model's feed-forward, clipped at the torque limit.
-    builder.Connect(monitor.GetOutputPort("chaser_pose"), joint_trajectory.GetInputPort("X_WS"))
-    builder.Connect(
-        monitor.GetOutputPort("satellite_angular_velocity"),
-        joint_trajectory.GetInputPort("w_WS_S"),
-    )
-    builder.Connect(
-        attitude_pid.GetOutputPort("feedback_torque_W"),
-        joint_trajectory.GetInputPort("feedback_torque_W"),
-    )
-    builder.Connect(
-        target_fanout.get_output_port(), joint_trajectory.GetInputPort("target_position_W")
-    )
-    if attitude.cooperative:
-        builder.Connect(
-            control_fanout.get_output_port(),
-            joint_trajectory.GetInputPort("attitude_control_enable"),
-        )
-        builder.Connect(
-            joint_trajectory.GetOutputPort("compensation_torque_S"),
-            attitude_pid.GetInputPort("compensation_torque_S"),
-        )
-    num_joints = len(chaser.joints)
-    reference = builder.AddNamedSystem("joint_reference", make_joint_reference(num_joints))
-    builder.Connect(joint_trajectory.GetOutputPort("reference_input"), reference.get_input_port())
-    reference_parts = builder.AddNamedSystem(
-        "joint_reference_parts", Demultiplexer(joint_reference_output_sizes(num_joints))
-    )
-    builder.Connect(reference.get_output_port(), reference_parts.get_input_port())
-    (desired_state, desired_q, desired_v, desired_a, feedforward_torque, reference_state) = (
-        reference_parts.get_output_port(i) for i in range(6)
-    )
-    builder.Connect(reference_state, joint_trajectory.GetInputPort("reference_state"))
-
-    num_positions, num_velocities = plant.num_positions(), plant.num_velocities()
-    num_states = num_positions + num_velocities
-    q_rows = [joint.position_start() for joint in chaser.joints]
-    v_rows = [num_positions + joint.velocity_start() for joint in chaser.joints]
-    servo_config = config.joint_servo
-    servo = builder.AddNamedSystem(
-        "joint_servo",
-        PidController(
-            _selector(q_rows + v_rows, num_states),
-            servo_config.kp,
-            servo_config.ki,
-            servo_config.kd,
-        ),
-    )
-    builder.Connect(plant.get_state_output_port(), servo.get_input_port_estimated_state())
-    builder.Connect(desired_state, servo.get_input_port_desired_state())
-    servo_sum = builder.AddNamedSystem("joint_servo_sum", Adder(2, num_joints))
-    builder.Connect(servo.get_output_port_control(), servo_sum.get_input_port(0))
-    builder.Connect(feedforward_torque, servo_sum.get_input_port(1))
-    limit = np.asarray(servo_config.torque_limit, dtype=float)
-    torque_limiter = builder.AddNamedSystem("joint_torque_limit", Saturation(-limit, limit))
-    builder.Connect(servo_sum.get_output_port(), torque_limiter.get_input_port())
-    builder.Connect(
-        torque_limiter.get_output_port(), plant.get_actuation_input_port(chaser.model_instance)
-    )
-
-    joint_accelerations = builder.AddNamedSystem(
-        "joint_accelerations",
-        MatrixGain(_selector([row - num_positions for row in v_rows], num_velocities)),
-    )
-    builder.Connect(
-        plant.get_generalized_acceleration_output_port(), joint_accelerations.get_input_port()
-    )
-    satellite_angular_acceleration = builder.AddNamedSystem(
-        "satellite_angular_acceleration_W",
-        MatrixGain(_selector(list(range(w_start, w_start + 3)), num_velocities)),
-    )
-    builder.Connect(
-        plant.get_generalized_acceleration_output_port(),
-        satellite_angular_acceleration.get_input_port(),
-    )
-    joint_positions = builder.AddNamedSystem(
-        "joint_positions", MatrixGain(_selector(q_rows, num_states))
-    )
-    builder.Connect(plant.get_state_output_port(), joint_positions.get_input_port())
-    position_start = chaser.satellite.floating_positions_start() + 4  # after [qw qx qy qz]
-    satellite_position = builder.AddNamedSystem(
-        "satellite_position_W",
-        MatrixGain(_selector(list(range(position_start, position_start + 3)), num_states)),
-    )
-    builder.Connect(plant.get_state_output_port(), satellite_position.get_input_port())
-    joint_rates = builder.AddNamedSystem("joint_rates", MatrixGain(_selector(v_rows, num_states)))
-    builder.Connect(plant.get_state_output_port(), joint_rates.get_input_port())
-
+    state_outputs = _add_state_outputs(builder, plant, chaser)
     if meshcat is not None:
         visualization = config.visualization
         ApplyVisualizationConfig(
@@ -407,22 +296,18 @@ def add_saros(
     }
     outputs = {
         "chaser_pose": monitor.GetOutputPort("chaser_pose"),
-        "satellite_position_W": satellite_position.get_output_port(),
+        "satellite_position_W": state_outputs["satellite_position_W"],
         "attitude_angles": monitor.GetOutputPort("attitude_angles"),
         "satellite_angular_velocity": monitor.GetOutputPort("satellite_angular_velocity"),
         "actuator_torque": attitude_pid.GetOutputPort("torque_S"),
         "actuator_torque_W": attitude_pid.GetOutputPort("torque_W"),
-        "satellite_angular_acceleration_W": satellite_angular_acceleration.get_output_port(),
+        "satellite_angular_acceleration_W": state_outputs["satellite_angular_acceleration_W"],
         "robot_torque_on_satellite": monitor.GetOutputPort("robot_torque_on_satellite"),
         "robot_force_on_satellite": monitor.GetOutputPort("robot_force_on_satellite"),
-        "joint_positions": joint_positions.get_output_port(),
-        "joint_velocities": joint_rates.get_output_port(),
-        "joint_accelerations": joint_accelerations.get_output_port(),
-        "desired_joint_positions": desired_q,
-        "desired_joint_velocities": desired_v,
-        "desired_joint_accelerations": desired_a,
-        "joint_torques": torque_limiter.get_output_port(),
-        "joint_feedforward_torques": feedforward_torque,
+        "joint_positions": state_outputs["joint_positions"],
+        "joint_velocities": state_outputs["joint_velocities"],
+        "joint_accelerations": state_outputs["joint_accelerations"],
+        **arm,
         "compensation_torque_W": joint_trajectory.GetOutputPort("compensation_torque_W"),
         "trajectory_time_scale": joint_trajectory.GetOutputPort("time_scale"),
         "end_effector_position_W": monitor.GetOutputPort("end_effector_position_W"),
@@ -446,6 +331,188 @@ def add_saros(
         outputs=outputs,
         handle_position_W=target.handle.CalcPoseInWorld(plant.CreateDefaultContext()).translation(),
     )
+
+
+def _joint_trajectory(config: SarosConfig) -> JointTrajectoryGenerator:
+    """The ruckig generator, with the arm's model when a feed-forward (the
+    servo's or the cooperative attitude compensation) needs it."""
+    attitude = config.attitude_control
+    feedforward = config.joint_servo.feedforward or attitude.cooperative
+    return JointTrajectoryGenerator(
+        config.joint_trajectory,
+        config.initial_state.joint_positions,
+        dynamics=ArmDynamics(attitude.feedforward_model_error) if feedforward else None,
+        servo_feedforward=config.joint_servo.feedforward,
+        cooperative=attitude.cooperative,
+        feedforward_sampling=attitude.feedforward_sampling,
+        torque_budget=attitude.feedforward_torque_budget * np.asarray(attitude.torque_limit),
+    )
+
+
+def _add_attitude_loop(builder, plant, chaser, monitor, attitude_pid) -> None:
+    """Attitude control loop: measured pose and rate in, a pure torque on
+    the satellite out."""
+    builder.Connect(monitor.GetOutputPort("chaser_pose"), attitude_pid.GetInputPort("X_WS"))
+    builder.Connect(
+        monitor.GetOutputPort("satellite_angular_velocity"),
+        attitude_pid.GetInputPort("w_WS_S"),
+    )
+    # The torque in W as the generalized forces of the satellite's free
+    # joint: its first three velocities are w_WS_W and its body origin is
+    # the satellite's CoM, so this is the pure torque of the PID's
+    # ``spatial_force`` without a Python call per integrator stage (a C++
+    # gain on a state output port). The spatial force input stays free.
+    w_start = chaser.satellite.floating_velocities_start_in_v()
+    torque_to_generalized = np.zeros((plant.num_velocities(), 3))
+    torque_to_generalized[w_start : w_start + 3, :] = np.eye(3)
+    attitude_actuation = builder.AddNamedSystem(
+        "attitude_actuation", MatrixGain(torque_to_generalized)
+    )
+    builder.Connect(attitude_pid.GetOutputPort("torque_W"), attitude_actuation.get_input_port())
+    builder.Connect(
+        attitude_actuation.get_output_port(),
+        plant.get_applied_generalized_force_input_port(),
+    )
+
+
+def _add_arm_loop(
+    builder,
+    config: SarosConfig,
+    plant,
+    chaser,
+    monitor,
+    attitude_pid,
+    joint_trajectory,
+    target_fanout,
+    control_fanout,
+) -> dict[str, OutputPort]:
+    """Arm: ruckig trajectory from the current pose (dynamic correction), its
+    plan between samples from the C++ reference, then a continuous C++ PID
+    servo plus the model's feed-forward, clipped at the torque limit. Returns
+    the exported desired-joint and torque outputs."""
+    builder.Connect(monitor.GetOutputPort("chaser_pose"), joint_trajectory.GetInputPort("X_WS"))
+    builder.Connect(
+        monitor.GetOutputPort("satellite_angular_velocity"),
+        joint_trajectory.GetInputPort("w_WS_S"),
+    )
+    builder.Connect(
+        attitude_pid.GetOutputPort("feedback_torque_W"),
+        joint_trajectory.GetInputPort("feedback_torque_W"),
+    )
+    builder.Connect(
+        target_fanout.get_output_port(),
+        joint_trajectory.GetInputPort("target_position_W"),
+    )
+    if config.attitude_control.cooperative:
+        builder.Connect(
+            control_fanout.get_output_port(),
+            joint_trajectory.GetInputPort("attitude_control_enable"),
+        )
+        builder.Connect(
+            joint_trajectory.GetOutputPort("compensation_torque_S"),
+            attitude_pid.GetInputPort("compensation_torque_S"),
+        )
+    num_joints = len(chaser.joints)
+    reference = builder.AddNamedSystem("joint_reference", make_joint_reference(num_joints))
+    builder.Connect(joint_trajectory.GetOutputPort("reference_input"), reference.get_input_port())
+    reference_parts = builder.AddNamedSystem(
+        "joint_reference_parts", Demultiplexer(joint_reference_output_sizes(num_joints))
+    )
+    builder.Connect(reference.get_output_port(), reference_parts.get_input_port())
+    (
+        desired_state,
+        desired_q,
+        desired_v,
+        desired_a,
+        feedforward_torque,
+        reference_state,
+    ) = (reference_parts.get_output_port(i) for i in range(6))
+    builder.Connect(reference_state, joint_trajectory.GetInputPort("reference_state"))
+
+    servo_config = config.joint_servo
+    servo = builder.AddNamedSystem(
+        "joint_servo",
+        PidController(
+            _selector(_joint_state_rows(plant, chaser), _num_states(plant)),
+            servo_config.kp,
+            servo_config.ki,
+            servo_config.kd,
+        ),
+    )
+    builder.Connect(plant.get_state_output_port(), servo.get_input_port_estimated_state())
+    builder.Connect(desired_state, servo.get_input_port_desired_state())
+    servo_sum = builder.AddNamedSystem("joint_servo_sum", Adder(2, num_joints))
+    builder.Connect(servo.get_output_port_control(), servo_sum.get_input_port(0))
+    builder.Connect(feedforward_torque, servo_sum.get_input_port(1))
+    limit = np.asarray(servo_config.torque_limit, dtype=float)
+    torque_limiter = builder.AddNamedSystem("joint_torque_limit", Saturation(-limit, limit))
+    builder.Connect(servo_sum.get_output_port(), torque_limiter.get_input_port())
+    builder.Connect(
+        torque_limiter.get_output_port(),
+        plant.get_actuation_input_port(chaser.model_instance),
+    )
+    return {
+        "desired_joint_positions": desired_q,
+        "desired_joint_velocities": desired_v,
+        "desired_joint_accelerations": desired_a,
+        "joint_torques": torque_limiter.get_output_port(),
+        "joint_feedforward_torques": feedforward_torque,
+    }
+
+
+def _num_states(plant) -> int:
+    return plant.num_positions() + plant.num_velocities()
+
+
+def _joint_state_rows(plant, chaser) -> list[int]:
+    """The rows of the joints' angles, then of their rates, in the plant's state."""
+    q_rows = [joint.position_start() for joint in chaser.joints]
+    v_rows = [plant.num_positions() + joint.velocity_start() for joint in chaser.joints]
+    return q_rows + v_rows
+
+
+def _add_state_outputs(builder, plant, chaser) -> dict[str, OutputPort]:
+    """The exported parts of the plant's state and accelerations, each a C++
+    selection gain (no Python per integrator stage)."""
+    num_positions, num_velocities = plant.num_positions(), plant.num_velocities()
+    num_states = _num_states(plant)
+    rows = _joint_state_rows(plant, chaser)
+    q_rows, v_rows = rows[: len(chaser.joints)], rows[len(chaser.joints) :]
+    w_start = chaser.satellite.floating_velocities_start_in_v()
+    position_start = chaser.satellite.floating_positions_start() + 4  # after [qw qx qy qz]
+    accelerations = plant.get_generalized_acceleration_output_port()
+    state = plant.get_state_output_port()
+    # (exported output, system name, plant output, rows), in the order the
+    # systems were always added.
+    taps = (
+        (
+            "joint_accelerations",
+            "joint_accelerations",
+            accelerations,
+            [row - num_positions for row in v_rows],
+        ),
+        (
+            "satellite_angular_acceleration_W",
+            "satellite_angular_acceleration_W",
+            accelerations,
+            list(range(w_start, w_start + 3)),
+        ),
+        ("joint_positions", "joint_positions", state, q_rows),
+        (
+            "satellite_position_W",
+            "satellite_position_W",
+            state,
+            list(range(position_start, position_start + 3)),
+        ),
+        ("joint_velocities", "joint_rates", state, v_rows),
+    )
+    outputs = {}
+    for output, name, source, selected in taps:
+        size = num_velocities if source is accelerations else num_states
+        gain = builder.AddNamedSystem(name, MatrixGain(_selector(selected, size)))
+        builder.Connect(source, gain.get_input_port())
+        outputs[output] = gain.get_output_port()
+    return outputs
 
 
 def _initial_pose(initial: InitialState) -> RigidTransform:
