@@ -27,9 +27,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-from pydrake.common.yaml import yaml_dump_typed
 
 from saros_drake.scenarios import MOMENTUM_FLOOR, RUCKIG_LIMIT_RATIOS
+from saros_drake.schema import scenario_template
 from saros_drake.signals import SIGNALS
 
 PROTOCOL_FILE = "protocol.md"
@@ -329,7 +329,11 @@ def protocol_markdown(result, files: dict[str, str], extras: ProtocolExtras | No
         "",
         "Every field, resolved; saved as a file, it runs again with `saros run FILE.yaml`.",
         "",
-        _fenced(yaml_dump_typed(result.config), "yaml"),
+        # What `saros show` prints (Drake's own dump would list every
+        # SimulatorConfig field, which a scenario file may not set).
+        _fenced(
+            scenario_template(result.config, f"{result.config.scenario.name} as it ran"), "yaml"
+        ),
         "",
     ]
     return "\n".join(lines)

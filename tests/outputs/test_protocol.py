@@ -2,10 +2,16 @@
 every run's physics checks one line each."""
 
 import dataclasses
+import importlib.metadata
+import platform
+import re
+import subprocess
+from pathlib import Path
 
 import numpy as np
 import pytest
 
+from saros_drake.config import load_config
 from saros_drake.outputs.protocol import measured_text, physics_lines, protocol_markdown
 from saros_drake.scenarios import CriterionResult, run_scenario
 
@@ -72,3 +78,31 @@ def test_a_failing_physics_check_is_a_severe_error(reach):
     ]
     text = protocol_markdown(dataclasses.replace(reach, criteria=criteria, passed=False), {})
     assert "SEVERE: criterion 'robot torque consistency' failed" in text
+
+
+def test_the_protocol_names_the_software_that_ran(reach):
+    """saros_drake's, drake's and Python's versions as installed, and the
+    checkout's commit: what the test record must let a reader rebuild."""
+    text = protocol_markdown(reach, {})
+    section = text.split("## Software\n\n")[1].split("\n\n")[0].splitlines()
+    rows = dict((cell.strip() for cell in line.strip("|").split(" | ")) for line in section[2:])
+    assert rows["saros_drake"] == importlib.metadata.version("saros-drake")
+    assert rows["drake"] == importlib.metadata.version("drake")
+    assert rows["Python"].startswith(platform.python_version() + " ")
+    root = Path(__file__).resolve().parents[2]
+    head = subprocess.run(
+        ["git", "-C", str(root), "rev-parse", "HEAD"], capture_output=True, text=True
+    )
+    if head.returncode == 0:  # a checkout (CI's clean clone is one)
+        assert rows["git commit"].split()[0] == head.stdout.strip()
+
+
+def test_the_appendix_runs_again_as_the_same_config(reach, tmp_path):
+    """The appendix, saved as a file, loads back into the config that ran."""
+    text = protocol_markdown(reach, {})
+    appendix = text.split("## Appendix: the configuration that ran\n")[1]
+    # The fence is longer than any run of backticks inside it.
+    body = re.search(r"(`{3,})yaml\n(.*?)\n\1", appendix, re.S).group(2)
+    path = tmp_path / "again.yaml"
+    path.write_text(body + "\n")
+    assert load_config(path) == reach.config
