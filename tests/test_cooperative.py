@@ -189,9 +189,9 @@ _FLIP = dict(
 def test_a_non_optimal_ruckig_profile_is_replaced():
     generator = JointTrajectoryGenerator(JointTrajectoryConfig(), [0.0, 0.0, 0.0])
     q, v, a, goal = (np.array(_FLIP[name]) for name in ("q", "v", "a", "goal"))
-    raw = generator._move(q, v, a, goal, generator._limits)
+    raw = generator._moves.move(q, v, a, goal, generator._limits)
     assert raw.duration > 8.4  # ruckig's own answer
-    (q1, v1, a1), duration, replanned = generator._move_step(
+    (q1, v1, a1), duration, replanned = generator._moves.move_step(
         q, v, a, goal, generator._limits, _FLIP["previous_duration"]
     )
     assert replanned
@@ -199,7 +199,9 @@ def test_a_non_optimal_ruckig_profile_is_replaced():
     # The replacement keeps the limits (relaxed by 1e-9 only).
     assert np.all(np.abs(v1) <= 0.1 * (1 + 1e-9)) and np.all(np.abs(a1) <= 0.05 * (1 + 1e-9))
     # Without a previous plan to compare with, nothing is replaced.
-    _, plain_duration, plain_replanned = generator._move_step(q, v, a, goal, generator._limits, 0.0)
+    _, plain_duration, plain_replanned = generator._moves.move_step(
+        q, v, a, goal, generator._limits, 0.0
+    )
     assert not plain_replanned and plain_duration == raw.duration
 
 

@@ -1,45 +1,10 @@
 """The joint trajectory generator: the target vector p_AT, the report's inverse
 kinematics (Eq. 2.1-2.3), then one jerk-limited ruckig step per period.
 
-Position limits. Ruckig's community version has ``min_position`` and
-``max_position`` fields on its ``InputParameter`` but ignores them (only
-Ruckig Pro enforces them): a trajectory that starts with a velocity towards a
-nearby target overshoots the target, whatever the limits say. This generator
-therefore keeps the joint limits itself:
-
-1. the joint target handed to ruckig is clamped into [min_position,
-   max_position];
-2. every candidate next state is accepted only if the time-optimal *brake*
-   from it (ruckig's velocity interface, target velocity and acceleration 0,
-   each joint on its own) stays inside the limits;
-3. otherwise the generator takes the next step of the brake from the current
-   state instead.
-
-Invariant: the brake from the current desired state stays inside the limits.
-It holds at rest inside the limits (the initial state), rule 2 keeps it for an
-accepted candidate, and for a brake step the brake from the next state is the
-rest of the brake already known to stay inside (Bellman's principle for the
-unique time-optimal single-joint brake). The desired position is the first
-point of its own brake, so it never leaves the limits (a final clip removes
-the rounding the check allows, at most 1e-10 rad). The velocity,
-acceleration and jerk limits hold because every step is one period of a
-ruckig trajectory that starts from the current desired state.
-
-Non-optimal profiles. When a joint's state lies exactly on its velocity
-limit, ruckig 0.19.4 may return a valid but longer, non-time-optimal
-profile (8.88 s instead of 5.73 s at t = 172.875 s of Simulation 5), and
-which one comes out flips on 1e-8 differences of its input. A plan is
-expected to be the continuation of the previous one (its duration one
-period shorter); one that is longer by more than ``_DURATION_SLACK`` (50 ms) is
-planned again from limits relaxed by ``_RELAXATION`` (relative), which moves
-the state off the limit, and the shorter plan is taken. The count is in the
-``replans`` state.
-
-Ruckig errors. The Python binding raises ``RuckigError`` rather than
-returning an error ``Result``. Time synchronisation fails in rare states
-(step 2); that period then moves each joint time-optimally on its own, and
-if that fails too, it brakes. A brake that fails (finite state inside the
-limits) is a bug and raises ``RuntimeError``.
+The joint target is clamped into the joint limits here; the ruckig step
+itself, how it keeps those limits (ruckig's community version ignores them),
+and how it treats ruckig's non-optimal profiles and errors are the job of
+:mod:`saros_drake.systems.ruckig_moves` (see its module docstring).
 """
 
 from __future__ import annotations
@@ -51,15 +16,7 @@ import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.math import RigidTransform
 from pydrake.systems.framework import LeafSystem, ValueProducer
-from ruckig import (
-    ControlInterface,
-    InputParameter,
-    Result,
-    Ruckig,
-    RuckigError,
-    Synchronization,
-    Trajectory,
-)
+from ruckig import ControlInterface
 
 from saros_drake.arm_dynamics import ArmDynamics
 from saros_drake.config import FEEDFORWARD_SAMPLINGS, JointTrajectoryConfig
@@ -72,24 +29,14 @@ from saros_drake.kinematics import (
     target_in_arm_frame_unchecked,
 )
 from saros_drake.systems import joint_reference
+from saros_drake.systems.ruckig_moves import Limits, RuckigMoves
 
 #: Joints of the TRR arm.
 NUM_JOINTS = 3
 
-# Slack (rad) of the position-limit check on a candidate's brake. Ruckig's own
-# profiles end within ~1e-8 rad of their targets, so a brake towards a target
-# *on* a limit may poke out by rounding; beyond this slack the candidate is
-# refused (which only makes the arm brake one period earlier).
-_POSITION_SLACK = 1e-10
 # The report's link lengths (Table 2.1); ArmGeometry is frozen, so sharing
 # one default instance is safe.
 _DEFAULT_GEOMETRY = ArmGeometry()
-# A plan longer than the continuation of the previous one by more than this
-# (s) is checked against a plan from relaxed limits (module docstring). The
-# non-optimal profiles are seconds longer; dynamic correction moves the goal
-# and with it the duration by a few ms per period.
-_DURATION_SLACK = 0.05
-_RELAXATION = 1e-9
 # Satellite rate (rad/s) and attitude torque (N·m) below which an arm at rest
 # gets no feed-forward (see _period_loads).
 _HOLD_RATE = 1e-3
@@ -97,8 +44,6 @@ _HOLD_TORQUE = 0.1
 # Samples of a move's predicted reaction torque when its peak is checked
 # against the torque budget.
 _BUDGET_SAMPLES = 33
-# Results of Ruckig.calculate that mean "a trajectory was computed".
-_SUCCESS = (Result.Working, Result.Finished)
 # Zero three-vector (rest, an unconnected input), shared and read-only.
 _ZEROS = np.zeros(NUM_JOINTS)
 _ZEROS.flags.writeable = False
@@ -111,22 +56,6 @@ def _limit_vector(config: JointTrajectoryConfig, name: str, *, positive: bool) -
         if positive and value <= 0.0:
             raise ValueError(f"{where}[{index}] must be > 0, got {value!r}")
     return array
-
-
-@dataclass(frozen=True)
-class _Limits:
-    """Ruckig's velocity, acceleration and jerk limits of one move."""
-
-    velocity: np.ndarray
-    acceleration: np.ndarray
-    jerk: np.ndarray
-
-    def scaled(self, factor: float) -> _Limits:
-        # Time scaling by 1/factor: velocity ∝ factor, acceleration ∝
-        # factor², jerk ∝ factor³; the loads of the motion ∝ factor².
-        if factor == 1.0:
-            return self  # the usual case, every sample: no new arrays
-        return _Limits(self.velocity * factor, self.acceleration * factor**2, self.jerk * factor**3)
 
 
 @dataclass(frozen=True)
@@ -153,8 +82,9 @@ class JointTrajectoryGenerator(LeafSystem):
     held in the Context. When disabled, or when an input it needs is not
     finite (or X_WS is not a proper rotation), it brakes to rest within the
     same limits (velocity interface, target velocity 0); a bad input is
-    counted, never raised. The module docstring says how the position limits
-    are kept.
+    counted, never raised. The ruckig steps are those of
+    :class:`~saros_drake.systems.ruckig_moves.RuckigMoves`, whose module
+    docstring says how the position limits are kept.
 
     Between samples the servo follows the plan through the C++ reference of
     :mod:`saros_drake.systems.joint_reference`: at every sample this system
@@ -234,15 +164,18 @@ class JointTrajectoryGenerator(LeafSystem):
       needed to reach its goal from the start of the period (0 at rest).
     * ``replans`` (1): samples at which ruckig's profile was not the
       continuation of the previous one and a plan from limits relaxed by
-      1e-9 was taken instead (module docstring, "Non-optimal profiles").
+      1e-9 was taken instead (:mod:`~saros_drake.systems.ruckig_moves`,
+      "Non-optimal profiles").
 
     Initially q_d = ``initial_positions``, v_d = a_d = 0, p_AT = the end
     effector there, not enabled, reachable 1.0, no rejected inputs, the
     reference holding q_d, no compensation, s = 1.
 
     The system holds no ruckig object: each update builds its inputs from
-    the discrete state and calls the offline ``calculate``, so two contexts
-    (or clones) of one system give identical results in any interleaving.
+    the discrete state and calls the offline ``calculate`` through its
+    immutable :class:`~saros_drake.systems.ruckig_moves.RuckigMoves`, so two
+    contexts (or clones) of one system give identical results in any
+    interleaving.
     """
 
     def __init__(
@@ -262,7 +195,7 @@ class JointTrajectoryGenerator(LeafSystem):
         if not (math.isfinite(period) and period > 0.0):
             raise ValueError(f"JointTrajectoryConfig.period must be > 0 s, got {period!r}")
         self._period = period
-        self._limits = _Limits(
+        self._limits = Limits(
             _limit_vector(config, "max_velocity", positive=True),
             _limit_vector(config, "max_acceleration", positive=True),
             _limit_vector(config, "max_jerk", positive=True),
@@ -279,6 +212,9 @@ class JointTrajectoryGenerator(LeafSystem):
         self._q_min_floats = tuple(self._q_min.tolist())
         self._q_max_floats = tuple(self._q_max.tolist())
         q0 = self._checked_initial_positions(initial_positions)
+        # The ruckig planning on plain numbers (unchanging, shared by every
+        # context).
+        self._moves = RuckigMoves(self._q_min, self._q_max, period)
         # Per joint, the longest move from rest that surely ends within half
         # a period. The jerk-limited rest-to-rest move of a distance d (jerk
         # ±j_max for τ, 2τ, τ) covers d = 2 j_max τ³ in 4τ with peak
@@ -481,21 +417,21 @@ class JointTrajectoryGenerator(LeafSystem):
                 abs(g - x) <= d for g, x, d in zip(goal, q_list, self._settle_floats, strict=True)
             ):
                 # From rest, a move this short ends within the period: the
-                # step lands on the goal at rest (what _move_step returns
-                # through _sample, without building a ruckig trajectory).
+                # step lands on the goal at rest (what RuckigMoves.move_step
+                # returns, without building a ruckig trajectory).
                 # Dynamic correction moves a held goal by ~1e-9 rad a period.
                 end = (np.array(goal), _ZEROS, _ZEROS)
             else:
                 goal = np.array(goal)
                 if at_rest:
                     scale = self._move_scale(context, X_WS, R_WS, q, goal)
-                end, duration, replanned = self._move_step(
+                end, duration, replanned = self._moves.move_step(
                     q, v, a, goal, self._limits.scaled(scale), previous_duration
                 )
                 if replanned:
                     groups.append((replans_index, [group(replans_index)[0] + 1.0]))
         elif not at_rest:
-            end, duration = self._brake_step(q, v, a, self._limits.scaled(scale))
+            end, duration = self._moves.brake_step(q, v, a, self._limits.scaled(scale))
         end_at_rest = not (any(end[1].tolist()) or any(end[2].tolist()))
         if end_at_rest:
             scale = 1.0  # the move ends at rest: the next one is planned anew
@@ -573,7 +509,9 @@ class JointTrajectoryGenerator(LeafSystem):
         ):
             return 1.0
         zeros = np.zeros(NUM_JOINTS)
-        move = self._trajectory(ControlInterface.Position, self._limits, q, zeros, zeros, goal)
+        move = self._moves.trajectory(
+            ControlInterface.Position, self._limits, q, zeros, zeros, goal
+        )
         if move is None:
             return 1.0
         R_SW = R_WS.T
@@ -612,110 +550,3 @@ class JointTrajectoryGenerator(LeafSystem):
             )
         )
         return goal, reachable and goal == solution
-
-    def _trajectory(
-        self, interface, limits, q, v, a, goal=None, synchronization=Synchronization.No
-    ) -> Trajectory | None:
-        """A ruckig trajectory from (q, v, a) to rest (at ``goal`` for the
-        position interface), or None when ruckig fails. Ruckig objects live
-        only in this call."""
-        inp = InputParameter(NUM_JOINTS)
-        inp.control_interface = interface
-        inp.synchronization = synchronization
-        # Limits in rad/s, rad/s², rad/s³ per joint. min/max_position stay at
-        # ±inf: the community version ignores them (module docstring). Lists,
-        # not arrays: the binding takes a list of three floats 5x faster.
-        inp.max_velocity = limits.velocity.tolist()
-        inp.max_acceleration = limits.acceleration.tolist()
-        inp.max_jerk = limits.jerk.tolist()
-        inp.current_position = q.tolist()
-        inp.current_velocity = v.tolist()
-        inp.current_acceleration = a.tolist()
-        inp.target_position = (q if goal is None else goal).tolist()
-        inp.target_velocity = [0.0] * NUM_JOINTS
-        inp.target_acceleration = [0.0] * NUM_JOINTS
-        trajectory = Trajectory(NUM_JOINTS)
-        try:
-            # The Python binding raises on most errors instead of returning
-            # an error Result; both mean "no trajectory".
-            result = Ruckig(NUM_JOINTS).calculate(inp, trajectory)
-        except RuckigError:
-            return None
-        return trajectory if result in _SUCCESS else None
-
-    def _sample(self, trajectory: Trajectory, goal=None):
-        """The state one period along ``trajectory``; at its end, exact rest."""
-        if trajectory.duration <= self._period:
-            # Snap to exact rest: ruckig's end state is within ~1e-10 rad of
-            # the target in this loop, its velocity and acceleration ~1e-17.
-            end = trajectory.at_time(trajectory.duration)[0] if goal is None else goal
-            zeros = np.zeros(NUM_JOINTS)
-            return np.array(end, dtype=float), zeros, zeros.copy()
-        return tuple(np.array(x) for x in trajectory.at_time(self._period))
-
-    def _brake(self, q, v, a, limits) -> Trajectory:
-        brake = self._trajectory(ControlInterface.Velocity, limits, q, v, a)
-        if brake is None:
-            # Finite state inside the limits, one joint at a time: a bug.
-            raise RuntimeError(
-                f"ruckig found no brake from q = {q.tolist()}, v = {v.tolist()}, a = {a.tolist()}"
-            )
-        return brake
-
-    def _brake_step(self, q, v, a, limits):
-        """One period of the brake, and the brake's duration."""
-        if not (v.any() or a.any()):
-            return (q, v, a), 0.0  # at rest already: nothing to brake
-        brake = self._brake(q, v, a, limits)
-        return self._clipped(*self._sample(brake)), brake.duration
-
-    def _brake_stays_inside(self, q, v, a, limits) -> bool:
-        return self._inside(self._brake(q, v, a, limits).position_extrema)
-
-    def _move(self, q, v, a, goal, limits) -> Trajectory | None:
-        # Time synchronisation (all joints arrive together) first. Its step 2
-        # fails in rare states (16 of 72485 periods of random retargeting);
-        # then each joint goes time-optimally on its own for this period.
-        for synchronization in (Synchronization.Time, Synchronization.No):
-            move = self._trajectory(
-                ControlInterface.Position, limits, q, v, a, goal, synchronization
-            )
-            if move is not None:
-                return move
-        return None
-
-    def _move_step(self, q, v, a, goal, limits, previous_duration):
-        """One period towards ``goal``, or of the brake (module docstring):
-        the state at its end, the plan's duration, and whether a
-        non-optimal profile was replaced."""
-        move = self._move(q, v, a, goal, limits)
-        replanned = False
-        expected = previous_duration - self._period
-        if move is not None and expected > 0.0 and move.duration > expected + _DURATION_SLACK:
-            # Longer than the continuation of the last plan: ruckig may have
-            # picked a non-optimal profile for a state on a limit (module
-            # docstring); a plan from barely relaxed limits finds the
-            # optimal one again.
-            relaxed = self._move(q, v, a, goal, limits.scaled(1.0 + _RELAXATION))
-            if relaxed is not None and relaxed.duration < move.duration - _DURATION_SLACK:
-                move, replanned = relaxed, True
-        if move is not None:
-            candidate = self._sample(move, goal)
-            # A move whose whole path stays inside the limits needs no brake
-            # check: the brake from any of its states is the shortest way to
-            # rest and goes no further than the move itself does.
-            if self._inside(move.position_extrema) or self._brake_stays_inside(*candidate, limits):
-                return self._clipped(*candidate), move.duration, replanned
-        end, duration = self._brake_step(q, v, a, limits)
-        return end, duration, False
-
-    def _inside(self, extrema) -> bool:
-        return all(
-            bound.min >= low - _POSITION_SLACK and bound.max <= high + _POSITION_SLACK
-            for bound, low, high in zip(extrema, self._q_min, self._q_max, strict=True)
-        )
-
-    def _clipped(self, q, v, a):
-        # The brake check allows _POSITION_SLACK of rounding; the clip removes
-        # it, so that q_d is inside the limits exactly.
-        return np.clip(q, self._q_min, self._q_max), v, a

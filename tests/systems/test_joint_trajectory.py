@@ -22,7 +22,7 @@ from pydrake.systems.primitives import (
 )
 from ruckig import InputParameter, Ruckig, RuckigError, Trajectory
 
-import saros_drake.systems.joint_trajectory as joint_trajectory
+import saros_drake.systems.ruckig_moves as ruckig_moves
 from saros_drake.config import JointTrajectoryConfig
 from saros_drake.kinematics import (
     closest_reachable_point,
@@ -445,11 +445,11 @@ class _SpyRuckig:
         return self._ruckig.calculate(inp, trajectory)
 
 
-_REAL_RUCKIG = joint_trajectory.Ruckig
+_REAL_RUCKIG = ruckig_moves.Ruckig
 
 
 def test_nan_target_never_reaches_ruckig(monkeypatch):
-    monkeypatch.setattr(joint_trajectory, "Ruckig", _SpyRuckig)
+    monkeypatch.setattr(ruckig_moves, "Ruckig", _SpyRuckig)
     _SpyRuckig.calls = 0
     p_AT = np.array([0.7, 0.9, 1.3])
     good = p_WT_for(p_AT)
@@ -500,7 +500,7 @@ def test_a_ruckig_synchronisation_failure_does_not_stop_the_arm():
     rows = [np.concatenate([q, v, a])]
     for _ in range(400):
         # The generator's own step (private: no IK target lands exactly here).
-        end, _, _ = system._move_step(*np.split(rows[-1], 3), goal, system._limits, 0.0)
+        end, _, _ = system._moves.move_step(*np.split(rows[-1], 3), goal, system._limits, 0.0)
         rows.append(np.concatenate(end))
     log = np.array(rows)
     limit_ratios(log)
@@ -520,7 +520,7 @@ def test_short_move_from_rest_lands_where_ruckig_lands():
     for _ in range(200):
         q = rng.uniform([-3.0, -0.4, 0.1], [3.0, 3.0, 3.0])
         goal = q + rng.uniform(-1.0, 1.0, 3) * settle
-        (q_next, v_next, a_next), _, _ = generator._move_step(
+        (q_next, v_next, a_next), _, _ = generator._moves.move_step(
             q, zeros, zeros, goal, generator._limits, 0.0
         )
         np.testing.assert_array_equal(q_next, goal)
