@@ -264,8 +264,9 @@ def run_once(spec: StudySpec, case: dict, *, meshcat=None, stop=None):
     it, the visualizer's publish events (every
     ``visualization.publish_period``, 1/32 s by default) end integrator
     steps where the study's run had none: the same run within the
-    integrator's accuracy (measured: 1.8e-7 rad of a cooperative Test 6's 1.1e-5 rad peak
-    attitude error, 1e-5 of its actuator energy), not the same bits."""
+    integrator's accuracy (measured: 1.8e-7 rad of a cooperative Test 6's
+    1.1e-5 rad peak attitude error, 1e-5 of its actuator energy), not the
+    same bits."""
     from saros_drake.scenarios import advance_batches, build_scenario_diagram, simulate
     from saros_drake.study.dispersions import context_preparation
     from saros_drake.study.worker import run_config
