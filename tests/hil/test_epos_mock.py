@@ -443,22 +443,35 @@ def test_target_states_arrive_at_the_rate(main_run):
     assert len(messages) == int(stats["target_states"]) == int(stats["datagrams_sent"])
     assert [m.sequence for m in messages] == list(range(len(messages)))
     assert all(np.array_equal(m.p_FT, TARGET) for m in messages)
-    # From the first chaser state (the reply address) to SIGINT: ~1.3 s at 50 Hz.
+    # Every tick of the emulator's run (by its own clock, so that a stall of
+    # this test's process does not count) is a target state, a tick before
+    # the first chaser state (the reply address) or a missed one (skipped and
+    # counted only if the host stalls for a period); ~1.3 s from the first
+    # chaser state to SIGINT.
+    without_reply, missed = int(stats["ticks_without_reply"]), int(stats["missed_ticks"])
+    ticks = without_reply + len(messages) + missed
+    assert abs(ticks - float(stats["elapsed"]) * RATE) <= 2
     span = main_run["stop_time"] - main_run["sent_times"][0]
-    # Ticks are skipped (and counted) only if the host stalls for a period.
-    missed = int(stats["missed_ticks"])
-    assert abs(len(messages) + missed - span * RATE) <= 3
+    assert len(messages) >= 0.5 * span * RATE
     start = float(stats["start_time"])
     send = np.array([m.send_time for m in messages])
-    # Tick n is due at start + n/RATE: each was sent at most a few ms after.
-    n = np.round((send - start) * RATE)
-    late = send - (start + n / RATE)
-    assert late.min() >= 0.0 and late.max() < 0.01, late.max()
-    assert np.all(np.diff(n) >= 1) and np.sum(np.diff(n) - 1) == missed
-    period = np.diff(send)
-    assert abs(period.mean() - 1 / RATE) < 1e-4
+    # Tick n is due at start + n/RATE and is sent at or after that. The k-th
+    # target state is at least tick k + ticks_without_reply (those came
+    # first): never early.
+    k = np.arange(len(messages)) + without_reply
+    assert np.all(send >= start + k / RATE)
+    # Never a burst of the ticks a stall made due: at most two sends in one
+    # period (a tick stamped late, descheduled after its clock reading, then
+    # the next one due). How late a tick goes out is a timing figure of a
+    # busy host, not asserted here (one CI run had a tick 10.0 ms late at
+    # 50 Hz, one loaded run a tick stamped 160 ms after its reading).
+    _, per_period = np.unique(np.floor((send - start) * RATE), return_counts=True)
+    assert per_period.max() <= 2
     arrival = np.array([t for t, _, _ in targets])
-    assert np.all(arrival >= send) and np.all(arrival - send < 0.02)
+    # The same monotonic clock on both ends; the upper bound only catches a
+    # datagram held back (loopback delivery is microseconds, a busy host
+    # may deschedule the receiver for tens of ms).
+    assert np.all(arrival >= send) and np.all(arrival - send < 0.5)
 
 
 def test_target_states_carry_the_emulated_robot_pose(main_run):
@@ -564,8 +577,10 @@ FAULT_RATE = 200.0  # Hz
 FAULT_DURATION = 0.6  # s: 120 target states
 
 
-def _fault_run(saros, tmp_path, *args, duration=FAULT_DURATION):
-    """Runs the emulator with --reply to a test socket; returns (stats, decoded, code)."""
+def _fault_run(saros, tmp_path, *args, duration=FAULT_DURATION, chaser_state=False):
+    """Runs the emulator with --reply to a test socket (with ``chaser_state``,
+    one chaser state sent to it first: the run's start); returns (stats,
+    decoded)."""
     client = _udp_socket()
     received: list = []
     try:
@@ -579,6 +594,15 @@ def _fault_run(saros, tmp_path, *args, duration=FAULT_DURATION):
             "--quiet",
             *args,
         ) as mock:  # fmt: skip
+            if chaser_state:
+                # --quiet: no "listening on" line, so until the emulator
+                # answers with the chaser's pose (one is then accepted).
+                for sequence in range(int(STARTUP_TIMEOUT / 0.01)):
+                    client.sendto(pack(_chaser(sequence, P0, Q0)), mock.address)
+                    _receive(client, time.monotonic() + 0.01, received)
+                    if any(m.chaser_pose_valid for _, m, _ in _decode(received[-5:])
+                           if isinstance(m, TargetState)):  # fmt: skip
+                        break
             deadline = time.monotonic() + duration + EXIT_TIMEOUT
             while mock.proc.poll() is None and time.monotonic() < deadline:
                 _receive(client, time.monotonic() + 0.05, received)
@@ -694,22 +718,24 @@ def test_fault_delay(saros, tmp_path):
 
 
 def test_silent_window(saros, tmp_path):
-    silent_after, silent_for = 0.25, 0.3  # s
+    silent_after, silent_for = 0.25, 0.3  # s after the first chaser state
     stats, decoded = _fault_run(
         saros,
         tmp_path,
         "--silent-after", f"{silent_after}",
         "--silent-for", f"{silent_for}",
         duration=0.8,
+        chaser_state=True,
     )  # fmt: skip
     messages = [m for _, m, _ in decoded]
     assert [m.sequence for m in messages] == list(range(len(messages)))  # silence, no gap
-    start = float(stats["start_time"])
-    t = np.array([m.send_time for m in messages]) - start
+    t = np.array([m.send_time for m in messages]) - float(stats["first_chaser_time"])
     missed = int(stats["missed_ticks"])  # 0 unless the host stalls for a period
-    # A tick just before the window may be sent a little late: 10 ms, and a
-    # period more for every tick a stall of the emulator's host cost it.
-    late = 0.01 + missed / FAULT_RATE
+    # A tick just before the window may be sent late: within its period, a
+    # period more for every tick a stall of the emulator's host cost it, and
+    # a descheduling between its clock reading and its stamp (50 ms here: a
+    # busy host; a send inside the window would be 0.3 s off).
+    late = 0.05 + (1 + missed) / FAULT_RATE
     assert not np.any((t >= silent_after + late) & (t < silent_after + silent_for))
     assert np.any(t < silent_after) and np.any(t >= silent_after + silent_for)
     assert abs(int(stats["faults_silent"]) - silent_for * FAULT_RATE) <= 1 + missed
@@ -870,6 +896,9 @@ def test_run_mock_in_a_thread_with_a_target_script(tmp_path):
     finally:
         stop.set()
         thread.join(timeout=EXIT_TIMEOUT)
+        # A tick between the last wait and the stop: on loopback its datagram
+        # is in the client's buffer once the thread has ended.
+        _receive(client, time.monotonic() + 0.05, received)
         client.close()
         server.close()
     assert not thread.is_alive()

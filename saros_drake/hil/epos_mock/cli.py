@@ -279,7 +279,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--silent-after",
         type=_non_negative,
         metavar="S",
-        help="send no target states from emulator time S ...",
+        help="send no target states from S s after the first chaser state ...",
     )
     faults.add_argument(
         "--silent-for",

@@ -148,8 +148,10 @@ class _Emulator:
         if s.reply is None:
             s.ticks_without_reply += 1
             return
-        # Emulator time of tick n, the same in every run.
-        if self.faults.silences(n * self.period):
+        first = s.first_chaser_time
+        # The tick's scheduled time (not when it ran) from the run's start.
+        since_first = None if first is None else self.start_time + n * self.period - first
+        if self.faults.silences(since_first):
             return
         robot = self.robot
         robot.advance(now)

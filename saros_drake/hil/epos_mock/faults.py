@@ -17,10 +17,14 @@ first that matches, in the order drop, corrupt, duplicate, reorder, delay
 * ``--delay N:SECONDS``: the datagram is held back and sent SECONDS after it
   was packed (its send_time stays the packing time).
 * ``--silent-after S --silent-for T``: no target state is produced for the
-  ticks n whose emulator time n/rate is in [S, S + T) (without
-  ``--silent-for``: until the end); no sequence numbers are used, so the
-  receiver sees no gap, only silence, and the robot keeps moving. Held
-  (delayed) datagrams due in the window are still sent.
+  ticks whose scheduled time T_n = start_time + n/rate is in
+  [T_first + S, T_first + S + T), T_first the arrival of the first valid
+  chaser state (the run's start, as for ``--move``; without ``--silent-for``:
+  until the end; before any chaser state: no silence). Counted from the run's
+  start, not the emulator's, the window falls at the same run time however
+  long the run took to build. No sequence numbers are used, so the receiver
+  sees no gap, only silence, and the robot keeps moving. Held (delayed)
+  datagrams due in the window are still sent.
 
 ``faults_<kind>`` counts the datagrams the fault was actually applied to on
 the wire: drops, corrupted datagrams, extra copies, completed swaps, delayed
@@ -55,11 +59,12 @@ class Faults:
         self._reorder_held: bytes | None = None
         self._delayed: deque[tuple[float, bytes]] = deque()  # (due, datagram), due ascending
 
-    def silences(self, t: float) -> bool:
-        """Whether the tick at emulator time ``t`` produces no target state
-        (counted as a silent tick when it does not)."""
+    def silences(self, t: float | None) -> bool:
+        """Whether the tick ``t`` s after the first chaser state (None: none
+        yet) produces no target state (counted as a silent tick when it
+        does not)."""
         o = self._options
-        if o.silent_after is None or t < o.silent_after:
+        if o.silent_after is None or t is None or t < o.silent_after:
             return False
         if o.silent_for is not None and t >= o.silent_after + o.silent_for:
             return False

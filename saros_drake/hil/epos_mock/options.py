@@ -144,7 +144,7 @@ class MockOptions:
     reorder: int = 0
     delay_every: int = 0  # --delay N:SECONDS, N
     delay_seconds: float = 0.0  # --delay N:SECONDS, SECONDS
-    silent_after: float | None = None  # s, emulator time the silent window starts
+    silent_after: float | None = None  # s after the first chaser state, the silent window's start
     silent_for: float | None = None  # s, its length; None: until the end
     #: --move AFTER:VX,VY,VZ:FOR: (AFTER s, (VX, VY, VZ) m/s, FOR s), or None.
     move: tuple[float, tuple[float, float, float], float] | None = None
