@@ -127,6 +127,32 @@ def test_five_seconds_against_the_emulator(epos_mock):
     print("\n" + "\n".join(hil.summary_lines()))
 
 
+def _readme_session(cwd: Path, saros: list[str], emulator: str, run: str):
+    """The README's two commands in ``cwd``: the emulator, then the run
+    (ended at 40 s: Test 6 has the arm at rest within 1 mm of the handle
+    from ~30 s; its full 90 s would only hold it there)."""
+    cwd.mkdir()
+    mock = subprocess.Popen(
+        [*saros, *shlex.split(emulator)[1:]],
+        cwd=cwd,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        assert "listening on 127.0.0.1:25000" in mock.stderr.readline()
+        return subprocess.run(
+            [*saros, *shlex.split(run)[1:], "--duration", "40", "--out", "run", "--no-replay"],
+            cwd=cwd,
+            capture_output=True,
+            text=True,
+            timeout=120,
+        )
+    finally:
+        mock.terminate()
+        mock.communicate(timeout=10)
+
+
 def test_the_readme_commands_reach_the_target(tmp_path, saros):
     emulator, run = _readme_commands()
     assert emulator == "saros epos-mock"
@@ -136,39 +162,29 @@ def test_the_readme_commands_reach_the_target(tmp_path, saros):
             probe.bind(("127.0.0.1", 25000))
         except OSError:
             pytest.skip("127.0.0.1:25000, the README's port, is in use by another process")
-    # The README's two commands as they are, through the installed entry
-    # point; the run ends at 40 s (Test 6 has the arm at rest within 1 mm
-    # of the handle from ~30 s; its full 90 s would only hold it there).
-    mock = subprocess.Popen(
-        [*saros, *shlex.split(emulator)[1:]],
-        cwd=tmp_path,
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-    )
-    try:
-        assert "listening on 127.0.0.1:25000" in mock.stderr.readline()
-        out = tmp_path / "run"
-        hil = subprocess.run(
-            [*saros, *shlex.split(run)[1:], "--duration", "40", "--out", str(out), "--no-replay"],
-            cwd=tmp_path,
-            capture_output=True,
-            text=True,
-            timeout=120,
-        )
-    finally:
-        mock.terminate()
-        mock.communicate(timeout=10)
-    print(hil.stdout)
+    # As typed, so with the default miss policy: 100 consecutive deadline
+    # misses abort, as KUKA RSI does. A shared VM once stalled the run for
+    # 0.66 s (166 cycles, under SCHED_FIFO) at t = 36 s, and the run aborted
+    # as it must (exit 3, its files written); such a stall of the host, and
+    # only that, gets the commands a second session.
+    for attempt in (1, 2):
+        cwd = tmp_path / f"session{attempt}"
+        hil = _readme_session(cwd, saros, emulator, run)
+        print(hil.stdout)
+        host_stall = hil.returncode == 3 and "consecutive deadline misses" in hil.stdout
+        if not host_stall or attempt == 2:
+            break
+        assert (cwd / "run" / "protocol.md").stat().st_size > 0
+        assert (cwd / "run" / "timing.csv").stat().st_size > 0
     assert "Traceback" not in hil.stderr, hil.stderr
     assert hil.returncode == 0, hil.stdout + hil.stderr
     assert "pass target reached" in hil.stdout and "PASS: outputs in" in hil.stdout
     assert "OPEN LOOP" not in hil.stderr
     # The emulator's log went into a run folder of its own, not into the
     # current directory.
-    (log,) = (tmp_path / "runs").glob("epos-mock-*/epos_mock_log.csv")
+    (log,) = (cwd / "runs").glob("epos-mock-*/epos_mock_log.csv")
     assert log.stat().st_size > 0
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["run", "runs"]
+    assert sorted(p.name for p in cwd.iterdir()) == ["run", "runs"]
 
 
 def test_sigint_stops_a_hil_run_at_the_next_cycle_with_its_files(tmp_path, saros, epos_mock):
@@ -348,16 +364,16 @@ def test_a_200_ms_stall_is_skipped_without_a_burst(epos_mock):
     # slot, so a 20 ms window can hold 6 (5 slots and part of a sixth).
     sent = hil.cycles["sent"]
     sent_windows = [np.sum((sent >= t0) & (sent < t0 + 0.020)) for t0 in sent]
-    # At the emulator the same datagrams, read by another process whose own
-    # scheduling adds a few milliseconds of jitter: looser there.
-    received = np.array([float(row["receive_time"]) for row in _rows(mock.log)])
+    # At the emulator the same datagrams, by the send stamps they carry: when
+    # they went on the wire. (Its receive times are its own scheduling: a
+    # busy host bunched 9 into 20 ms once.)
+    received = np.array([float(row["send_time"]) for row in _rows(mock.log)])
     windows = [np.sum((received >= t0) & (received < t0 + 0.020)) for t0 in received]
     print(
         f"\nstall: {hil.timing.cycles_missed} cycles skipped; at most {max(sent_windows)} "
-        f"datagrams sent and {max(windows)} received in any 20 ms"
+        f"datagrams sent and {max(windows)} stamped in any 20 ms at the emulator"
     )
-    assert max(sent_windows) <= 6
-    assert max(windows) <= 8
+    assert max(sent_windows) <= 6 and max(windows) <= 6
     assert len(received) == hil.sent.sent  # nothing queued up and lost either
 
 
