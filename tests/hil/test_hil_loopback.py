@@ -54,6 +54,15 @@ def _reach_config(duration: float):
     return config
 
 
+def _assert_kept_pace(timing) -> None:
+    """The run took as long as it simulated, never less: its wall time ends
+    after its last cycle, which a busy host may send late (a 1.6 s run once
+    ended 3.7 ms late: a real-time factor of 0.9977). The factor itself is
+    `saros bench hil`'s figure."""
+    assert timing.sim_time <= timing.wall_time + 1e-3
+    assert timing.wall_time - timing.sim_time < 0.05, timing
+
+
 def _rows(path: Path) -> list[dict[str, str]]:
     with path.open(newline="") as stream:
         return list(csv.DictReader(stream))
@@ -109,7 +118,7 @@ def test_five_seconds_against_the_emulator(epos_mock):
     assert hil.timing.cycles_sent + hil.timing.cycles_missed == expected
     assert hil.timing.cycles_missed <= 0.1 * expected
     assert hil.sent.sent == hil.timing.cycles_sent and hil.sent.error_count == 0
-    assert abs(hil.timing.realtime_factor - 1.0) < 0.002
+    _assert_kept_pace(hil.timing)
     # The emulator saw every datagram, in order, and logged each one.
     assert int(stats["received"]) == hil.sent.sent
     assert int(stats["accepted"]) == hil.sent.sent
@@ -309,7 +318,7 @@ def test_no_facility_is_reported_at_once_and_the_run_does_not_pass():
     # (refused, with nobody listening), and nothing blocked.
     assert hil.timing.cycles_sent + hil.timing.cycles_missed == 401
     assert hil.sent.sent + hil.sent.error_count == hil.timing.cycles_sent
-    assert abs(hil.timing.realtime_factor - 1.0) < 0.002
+    _assert_kept_pace(hil.timing)
     assert wall < 6.0
     # One line at 1 s (the alerts are printed every 0.1 s), what to check.
     lines = stream.getvalue().splitlines()
@@ -434,7 +443,8 @@ def test_a_foreign_sender_cannot_steer_the_arm(epos_mock, tmp_path):
     lines = stream.getvalue().splitlines()
     (line,) = [line for line in lines if "the configured peer is" in line]
     assert f"127.0.0.1:{foreign_port}" in line and "--peer 127.0.0.1" in line, line
-    assert abs(hil.timing.realtime_factor - 1.0) < 0.002 and not hil.timing.aborted
+    _assert_kept_pace(hil.timing)
+    assert not hil.timing.aborted
 
 
 _FUZZER = textwrap.dedent(
@@ -575,7 +585,7 @@ def test_fuzzed_foreign_and_forged_datagrams_are_all_rejected_and_counted(tmp_pa
     assert sum(state.rejected.values()) == sum(sent.values()) - sent["genuine"]
     assert state.resynchronized == 0
     np.testing.assert_allclose(hil.result.log["target_position_W"][-1], [1.8, 0.0, 1.5])
-    assert abs(hil.timing.realtime_factor - 1.0) < 0.001
+    _assert_kept_pace(hil.timing)
     assert not math.isnan(hil.timing.lateness_p99)
 
 
