@@ -558,9 +558,8 @@ def test_move_moves_the_target_from_the_first_chaser_state(tmp_path):
     messages = [m for _, m, _ in _decode(received)]
     assert len(messages) >= 40
     for m in messages:
-        # Sampled at the tick's scheduled time (sent just after it).
-        n = math.floor((m.send_time - stats.start_time) * FAULT_RATE)
-        moved = min(max(stats.start_time + n / FAULT_RATE - first - after, 0.0), duration)
+        # Where the target is at the state's send stamp.
+        moved = min(max(m.send_time - first - after, 0.0), duration)
         np.testing.assert_allclose(m.p_FT, np.add(TARGET, np.multiply(moved, velocity)), atol=1e-12)
     assert messages[0].p_FT.tolist() == list(TARGET)
     np.testing.assert_allclose(
@@ -831,10 +830,14 @@ def test_main_in_process_with_a_csv_target_script(tmp_path, capsys):
     stats = _parse_statistics(out)
     assert err == "" and stats["stopped_by"] == "duration"
     messages = [m for _, m, _ in _decode(received)]
-    assert len(messages) == int(stats["target_states"]) == 10
-    # Ticks at 0, 10, ..., 90 ms: y = 10 t up to 0.5 (t = n/100; float-rounded).
+    assert len(messages) == int(stats["target_states"])
+    # Ticks at 0, 10, ..., 90 ms (one fewer if a stall ran the last past the
+    # end, missed ones counted).
+    assert 9 <= int(stats["target_states"]) + int(stats["missed_ticks"]) <= 10
+    # y = 10 t up to 0.5, t the state's send stamp in emulator time.
+    t = np.array([m.send_time for m in messages]) - float(stats["start_time"])
     y = [m.p_FT[1] for m in messages]
-    assert np.allclose(y, [min(0.5, 10 * n / 100) for n in range(10)], rtol=0, atol=1e-12)
+    assert np.allclose(y, np.minimum(0.5, 10 * t), rtol=0, atol=1e-12)
     assert all(m.p_FT[0] == 2.0 and m.p_FT[2] == 1.0 for m in messages)
 
 
@@ -908,12 +911,10 @@ def test_run_mock_in_a_thread_with_a_target_script(tmp_path):
     assert stats.peer == stats.reply == address
     messages = [m for _, m, _ in _decode(received)]
     assert len(messages) == stats.datagrams_sent == stats.target_states >= 50
-    # p_FT.x = t/0.2 up to 1, at the tick time t, sent just after it: one
-    # tick (5 ms) after it on a quiet machine, but a thread of a busy one
-    # waits longer (10 ms seen with both cores busy): 0.1 s allowed.
+    # p_FT.x = t/0.2 up to 1, at the state's send stamp t (emulator time).
     for m in messages:
         t = m.send_time - stats.start_time
-        assert min(1.0, (t - 0.1) / 0.2) - 1e-9 <= m.p_FT[0] <= min(1.0, t / 0.2) + 1e-9
+        assert m.p_FT[0] == pytest.approx(min(1.0, t / 0.2), abs=1e-12)
         assert m.p_FT[1] == 0.0 and m.p_FT[2] == 1.0
         assert m.chaser_pose_valid and np.array_equal(m.measured_p_FS, P0)
     assert messages[-1].p_FT[0] == 1.0

@@ -14,9 +14,10 @@ skipped and counted as ``missed_ticks``, never sent in a burst), each with
 the emulator's own sequence number (0, 1, 2, ... +1 per produced target
 state), ``sim_time`` = the chaser sim_time of the active command (0 before
 any), ``send_time`` = the emulator's monotonic time at packing, ``p_FT`` =
-``--target`` or the ``--target-script`` interpolated at the tick's emulator
-time n/rate (held constant before its first and after its last row), or
-``--target`` moved by ``--move``, the measured chaser pose = the emulated
+``--target`` or the ``--target-script`` interpolated at the emulator time
+of ``send_time`` (send_time − start_time; held constant before its first
+and after its last row), or ``--target`` moved by ``--move``, the measured
+chaser pose = the emulated
 robot's pose at that moment, and the applied echo (wire version 2): the
 sequence number of the active command and the monotonic time it became
 active (its due time rounded up to the robot's grid; no echo before the
@@ -26,8 +27,14 @@ first command).
 AFTER seconds after the first valid chaser state arrived (the run's start,
 whenever the emulator was started), moves at (VX, VY, VZ) m/s for FOR
 seconds, then holds: p_FT = target + v·clamp(T − T_first − AFTER, 0, FOR)
-at the tick's scheduled time T = start_time + n/rate. ``first_chaser_time``
-in the statistics is T_first.
+at the target state's own ``send_time`` T. ``first_chaser_time`` in the
+statistics is T_first.
+
+p_FT is where the target is at the state's ``send_time``, not at its tick's
+scheduled time: a receiver that estimates the target's velocity from the
+stamps (``hil.target_prediction`` does) then sees the motion as it is, also
+when a busy host sends a tick late (a tick stamped 150 ms late, then one on
+time, would otherwise give a velocity sample 16 times the target's).
 
 Log (``--log``, CSV, one row per datagram received; ``LOG_COLUMNS``)
 ------------------------------------------------------------------
@@ -156,11 +163,12 @@ class _Emulator:
         robot = self.robot
         robot.advance(now)
         applied = robot.command_sequence is not None and robot.valid
+        send_time = time.monotonic()
         message = TargetState(
             sequence=self.sequence,
             sim_time=robot.command_sim_time,
-            send_time=time.monotonic(),
-            p_FT=self._target_at(n),
+            send_time=send_time,
+            p_FT=self._target_at(send_time),
             chaser_pose_valid=robot.valid,
             measured_p_FS=robot.p_FS if robot.valid else np.zeros(3),
             measured_quaternion_FS=robot.q_FS if robot.valid else np.array([1.0, 0, 0, 0]),
@@ -177,16 +185,17 @@ class _Emulator:
         s.target_states += 1
         self.faults.send(s.target_states, datagram, message.send_time)
 
-    def _target_at(self, n: int) -> np.ndarray:
-        """p_FT at tick n: the script's, or the target moved by --move."""
+    def _target_at(self, t: float) -> np.ndarray:
+        """p_FT at monotonic time ``t`` (a target state's send stamp): the
+        script's, or the target moved by --move."""
         o = self.options
         if o.target_script is not None:
-            return o.target_script.at(n * self.period)
+            return o.target_script.at(t - self.start_time)
         first = self.stats.first_chaser_time
         if o.move is None or first is None:
             return self.target
         after, velocity, duration = o.move
-        moved = min(max(self.start_time + n * self.period - first - after, 0.0), duration)
+        moved = min(max(t - first - after, 0.0), duration)
         return self.target + moved * np.asarray(velocity, dtype=float)
 
     # -- receiving --------------------------------------------------------

@@ -8,8 +8,9 @@ Target script (``--target-script``): CSV rows ``time,x,y,z`` (s, m; ``#``
 comments and one header line allowed), or YAML (``.yaml``/``.yml``): a list
 of ``[time, x, y, z]`` rows or of ``{time:, x:, y:, z:}`` mappings,
 optionally under a top-level ``waypoints:`` key. Times strictly increasing,
-values finite. p_FT is interpolated linearly in emulator time and held
-constant before the first and after the last row.
+values finite. p_FT is interpolated linearly in emulator time (a target
+state's send time since the emulator's start) and held constant before the
+first and after the last row.
 """
 
 from __future__ import annotations
