@@ -87,10 +87,13 @@ def _run(config, link, **kwargs):
 
 def _go_at(process: subprocess.Popen, at_cycle: int):
     """A stall hook for run_hil that tells ``process`` (an attacker script
-    waiting on its stdin) to start at cycle ``at_cycle`` of the loop."""
+    waiting on its stdin) to start at cycle ``at_cycle`` of the loop, or at
+    the first cycle after it if a stall of the host skipped that one."""
+    told = []
 
     def go(cycle):
-        if cycle == at_cycle:
+        if cycle >= at_cycle and not told:
+            told.append(cycle)
             process.stdin.write("go\n")
             process.stdin.flush()
 
@@ -669,16 +672,22 @@ def test_a_run_with_faults_is_replayed_offline_exactly(epos_mock, tmp_path, saro
     """saros hil against an emulator dropping, duplicating, delaying and
     reordering target states; saros replay of its folder reproduces every
     logged signal within 1e-9, with the same verdict."""
-    mock = epos_mock("--rate", "250", "--latency", "0.01", *FAULTS)
-    run = tmp_path / "run"
-    hil = subprocess.run(
-        [*saros, "hil", "test6", "--epos", mock.epos, "--duration", "3", "--out", str(run)]
-        + ["--no-replay"],
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
-    stats = mock.stop()
+    # saros hil with its default miss policy: a stall of this shared VM once
+    # aborted it (130 consecutive misses, exit 3), as the policy must; such a
+    # run, and only that, gets a second session with an emulator of its own.
+    for attempt in (1, 2):
+        mock = epos_mock("--rate", "250", "--latency", "0.01", *FAULTS)
+        run = tmp_path / f"run{attempt}"
+        hil = subprocess.run(
+            [*saros, "hil", "test6", "--epos", mock.epos, "--duration", "3", "--out", str(run)]
+            + ["--no-replay"],
+            capture_output=True,
+            text=True,
+            timeout=120,
+        )
+        stats = mock.stop()
+        if not (hil.returncode == 3 and "consecutive deadline misses" in hil.stdout):
+            break
     assert "Traceback" not in hil.stderr and hil.returncode in (0, 1), hil.stdout + hil.stderr
     for fault in ("drop", "duplicate", "delay", "reorder"):
         assert int(stats[f"faults_{fault}"]) >= 5, stats
