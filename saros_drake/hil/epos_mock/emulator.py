@@ -17,11 +17,10 @@ any), ``send_time`` = the emulator's monotonic time at packing, ``p_FT`` =
 ``--target`` or the ``--target-script`` interpolated at the emulator time
 of ``send_time`` (send_time − start_time; held constant before its first
 and after its last row), or ``--target`` moved by ``--move``, the measured
-chaser pose = the emulated
-robot's pose at that moment, and the applied echo (wire version 2): the
-sequence number of the active command and the monotonic time it became
-active (its due time rounded up to the robot's grid; no echo before the
-first command).
+chaser pose = the emulated robot's pose at that moment, and the applied
+echo (wire version 2): the sequence number of the active command and the
+monotonic time it became active (its due time rounded up to the robot's
+grid; no echo before the first command).
 
 ``--move AFTER:VX,VY,VZ:FOR``: the target point starts at ``--target`` and,
 AFTER seconds after the first valid chaser state arrived (the run's start,
