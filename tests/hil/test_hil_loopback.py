@@ -139,6 +139,12 @@ def test_five_seconds_against_the_emulator(epos_mock):
     print("\n" + "\n".join(hil.summary_lines()))
 
 
+def _aborted_on_misses(completed: subprocess.CompletedProcess) -> bool:
+    """Whether a ``saros hil`` run aborted on consecutive deadline misses
+    (exit 3): a stall of the host, which its default miss policy must end."""
+    return completed.returncode == 3 and "consecutive deadline misses" in completed.stdout
+
+
 def _readme_session(cwd: Path, saros: list[str], emulator: str, run: str):
     """The README's two commands in ``cwd``: the emulator, then the run
     (ended at 40 s: Test 6 has the arm at rest within 1 mm of the handle
@@ -183,8 +189,7 @@ def test_the_readme_commands_reach_the_target(tmp_path, saros):
         cwd = tmp_path / f"session{attempt}"
         hil = _readme_session(cwd, saros, emulator, run)
         print(hil.stdout)
-        host_stall = hil.returncode == 3 and "consecutive deadline misses" in hil.stdout
-        if not host_stall or attempt == 2:
+        if not _aborted_on_misses(hil) or attempt == 2:
             break
         assert (cwd / "run" / "protocol.md").stat().st_size > 0
         assert (cwd / "run" / "timing.csv").stat().st_size > 0
@@ -686,7 +691,7 @@ def test_a_run_with_faults_is_replayed_offline_exactly(epos_mock, tmp_path, saro
             timeout=120,
         )
         stats = mock.stop()
-        if not (hil.returncode == 3 and "consecutive deadline misses" in hil.stdout):
+        if not _aborted_on_misses(hil):
             break
     assert "Traceback" not in hil.stderr and hil.returncode in (0, 1), hil.stdout + hil.stderr
     for fault in ("drop", "duplicate", "delay", "reorder"):
