@@ -151,6 +151,13 @@ class DeadlineMonitor:
                 f"(limit {self.abort_after})"
             )
 
+    def unsent(self, count: int) -> None:
+        """Counts ``count`` slots at the end of a run that went without their
+        datagram and that no later cycle's ``missed`` reports (a run's last
+        slots, skipped or dropped): with them, the cycles sent and missed
+        add up to the slots the run reached."""
+        self.missed_cycles += count
+
     @property
     def should_abort(self) -> bool:
         return bool(self.abort_reason)
@@ -336,6 +343,8 @@ def _run_cycles(
             publish()
             break
         cycle += 1
+    # A last slot skipped by the burst guard has no later cycle to report it.
+    monitor.unsent(missed)
     wall_time = clock() - start
     return monitor.summary(sim_time=min(cycle, last_cycle) * period, wall_time=wall_time)
 
@@ -456,5 +465,8 @@ def _run_ahead(
         publish()
     sender.wait_reports(clock() + (ahead + 2) * period + 1.0)
     observe_sent()
+    # The slots after the last one sent, up to the last one handed over,
+    # that the sender dropped or the final word superseded.
+    monitor.unsent(min(cycle, last_cycle) - last_sent)
     wall_time = clock() - start
     return monitor.summary(sim_time=min(cycle, last_cycle) * period, wall_time=wall_time)

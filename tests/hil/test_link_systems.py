@@ -11,7 +11,7 @@ from pydrake.systems.analysis import Simulator
 
 from saros_drake.config import HilConfig
 from saros_drake.hil.publisher import EposPublisher, LinkFlags
-from saros_drake.hil.realtime import DeadlineMonitor, run_paced
+from saros_drake.hil.realtime import DeadlineMonitor, run_ahead, run_paced
 from saros_drake.hil.receiver import REJECTION_KINDS, AlertPrinter, EposReceiver, LinkRules
 from saros_drake.hil.safety import SafetySupervisor
 from saros_drake.hil.wire import ChaserState, Status, TargetState, pack, unpack
@@ -412,6 +412,85 @@ def test_abort_policy_stops_after_consecutive_misses():
     summary, sent, _ = _paced(2.0, stall_at=100, stall=0.2, policy="abort", abort_after=10)
     assert summary.aborted and "consecutive deadline misses" in summary.abort_reason
     assert summary.cycles_sent <= 103  # stopped right after the stall (plus the last word)
+
+
+def test_a_last_slot_the_burst_guard_skips_is_counted():
+    # Cycle 494's publish takes 5 ms (a descheduled sender): 494 and 495 go
+    # out together, so the last slot, 500, would be the seventh send within
+    # 20 ms. The burst guard skips it, and no later cycle reports it.
+    clock = FakeClock()
+    cycles = []
+
+    def publish():
+        if cycles and cycles[-1] == 494:
+            clock.now += 0.005
+
+    monitor = DeadlineMonitor(PERIOD, PERIOD, "warn", 25)
+    summary = run_paced(
+        lambda t: None,
+        publish,
+        2.0,
+        monitor,
+        clock=clock,
+        sleep=clock.sleep,
+        stall=cycles.append,
+    )
+    assert monitor.record.cycle[-1] == 499
+    assert summary.cycles_sent + summary.cycles_missed == 501
+
+
+class FakeAheadSender:
+    """A ProcessSender's side of run_ahead, in process: the datagram of a
+    planned slot is sent unless its cycle is one of ``drop`` (the child
+    found it too late)."""
+
+    def __init__(self, clock, drop=()):
+        self.clock = clock
+        self.drop = set(drop)
+        self.dropped = 0
+        self.sent = []
+        self._plan = None
+
+    def start(self):
+        return ""
+
+    def stop(self):
+        pass
+
+    def plan(self, cycle, deadline):
+        self._plan = (cycle, deadline)
+
+    def plan_final(self):
+        self._plan = (-1, 0.0)
+
+    def publish(self):
+        cycle, deadline = self._plan
+        if cycle in self.drop:
+            self.dropped += 1
+        elif cycle >= 0:
+            self.sent.append((cycle, max(deadline, self.clock())))
+
+    def collect(self):
+        pass
+
+    def wait_reports(self, until):
+        return True
+
+    def take_sent(self):
+        sent, self.sent = self.sent, []
+        return sent
+
+
+@pytest.mark.parametrize("drop", [(), (250, 251), (498, 499, 500), (500,)])
+def test_run_ahead_counts_dropped_slots_to_the_last(drop):
+    clock = FakeClock()
+    sender = FakeAheadSender(clock, drop)
+    monitor = DeadlineMonitor(PERIOD, PERIOD, "warn", 25)
+    summary = run_ahead(
+        lambda t: None, sender.publish, 2.0, monitor, sender, clock=clock, sleep=clock.sleep
+    )
+    assert summary.cycles_sent == 501 - len(drop)
+    assert summary.cycles_missed == len(drop)  # the run's last slots included
 
 
 @pytest.mark.parametrize(
