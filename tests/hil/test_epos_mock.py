@@ -834,11 +834,10 @@ def test_main_in_process_with_a_csv_target_script(tmp_path, capsys):
     # Ticks at 0, 10, ..., 90 ms (one fewer if a stall ran the last past the
     # end, missed ones counted).
     assert 9 <= int(stats["target_states"]) + int(stats["missed_ticks"]) <= 10
-    # y = 10 t up to 0.5, t the state's send stamp in emulator time.
-    t = np.array([m.send_time for m in messages]) - float(stats["start_time"])
-    y = [m.p_FT[1] for m in messages]
-    assert np.allclose(y, np.minimum(0.5, 10 * t), rtol=0, atol=1e-12)
-    assert all(m.p_FT[0] == 2.0 and m.p_FT[2] == 1.0 for m in messages)
+    # Script time starts with the first chaser state (the run's start), not
+    # with the emulator: none came, so every state holds the first row.
+    assert stats["first_chaser_time"] == "none" and messages
+    assert all(np.array_equal(m.p_FT, [2.0, 0.0, 1.0]) for m in messages)
 
 
 def test_without_log_it_writes_into_a_new_run_folder(tmp_path, saros):
@@ -911,9 +910,10 @@ def test_run_mock_in_a_thread_with_a_target_script(tmp_path):
     assert stats.peer == stats.reply == address
     messages = [m for _, m, _ in _decode(received)]
     assert len(messages) == stats.datagrams_sent == stats.target_states >= 50
-    # p_FT.x = t/0.2 up to 1, at the state's send stamp t (emulator time).
+    # p_FT.x = t/0.2 up to 1, t the state's send stamp from the first
+    # chaser state (the run's start, not the emulator's).
     for m in messages:
-        t = m.send_time - stats.start_time
+        t = m.send_time - stats.first_chaser_time
         assert m.p_FT[0] == pytest.approx(min(1.0, t / 0.2), abs=1e-12)
         assert m.p_FT[1] == 0.0 and m.p_FT[2] == 1.0
         assert m.chaser_pose_valid and np.array_equal(m.measured_p_FS, P0)

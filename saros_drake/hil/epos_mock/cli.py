@@ -198,7 +198,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--target-script",
         type=Path,
         metavar="FILE",
-        help="CSV or YAML rows time,x,y,z: p_FT interpolated in emulator time",
+        help="CSV or YAML rows time,x,y,z: p_FT interpolated in time since the first chaser state",
     )
     parser.add_argument_group("target").add_argument(
         "--move",

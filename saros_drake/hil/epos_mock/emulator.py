@@ -14,9 +14,10 @@ skipped and counted as ``missed_ticks``, never sent in a burst), each with
 the emulator's own sequence number (0, 1, 2, ... +1 per produced target
 state), ``sim_time`` = the chaser sim_time of the active command (0 before
 any), ``send_time`` = the emulator's monotonic time at packing, ``p_FT`` =
-``--target`` or the ``--target-script`` interpolated at the emulator time
-of ``send_time`` (send_time − start_time; held constant before its first
-and after its last row), or ``--target`` moved by ``--move``, the measured
+``--target``, or the ``--target-script`` interpolated at ``send_time`` −
+T_first (T_first: when the first valid chaser state arrived, the run's
+start; held at its first row before that and after its last row), or
+``--target`` moved by ``--move``, the measured
 chaser pose = the emulated robot's pose at that moment, and the applied
 echo (wire version 2): the sequence number of the active command and the
 monotonic time it became active (its due time rounded up to the robot's
@@ -188,9 +189,11 @@ class _Emulator:
         """p_FT at monotonic time ``t`` (a target state's send stamp): the
         script's, or the target moved by --move."""
         o = self.options
-        if o.target_script is not None:
-            return o.target_script.at(t - self.start_time)
         first = self.stats.first_chaser_time
+        if o.target_script is not None:
+            # Script time from the run's start, as --move and --silent-after:
+            # not from whenever the emulator was started.
+            return o.target_script.at(-math.inf if first is None else t - first)
         if o.move is None or first is None:
             return self.target
         after, velocity, duration = o.move

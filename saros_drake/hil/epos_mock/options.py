@@ -8,9 +8,9 @@ Target script (``--target-script``): CSV rows ``time,x,y,z`` (s, m; ``#``
 comments and one header line allowed), or YAML (``.yaml``/``.yml``): a list
 of ``[time, x, y, z]`` rows or of ``{time:, x:, y:, z:}`` mappings,
 optionally under a top-level ``waypoints:`` key. Times strictly increasing,
-values finite. p_FT is interpolated linearly in emulator time (a target
-state's send time since the emulator's start) and held constant before the
-first and after the last row.
+values finite. p_FT is interpolated linearly in run time (a target state's
+send time since the first valid chaser state arrived, as for ``--move``)
+and held constant before the first and after the last row.
 """
 
 from __future__ import annotations
@@ -31,7 +31,7 @@ MAX_RATE = 10000.0
 class TargetScript:
     """Scripted target motion: p_FT(t) by linear interpolation, held at the ends."""
 
-    times: tuple[float, ...]  # s, emulator time, strictly increasing
+    times: tuple[float, ...]  # s from the first chaser state, strictly increasing
     points: tuple[tuple[float, float, float], ...]  # m, p_FT in F, one per time
 
     def __post_init__(self):
@@ -50,7 +50,7 @@ class TargetScript:
         object.__setattr__(self, "_xyz", np.array(points))
 
     def at(self, t: float) -> np.ndarray:
-        """p_FT (m) at emulator time ``t`` (s)."""
+        """p_FT (m) at script time ``t`` (s; -inf: the first row)."""
         return np.array([np.interp(t, self.times, self._xyz[:, i]) for i in range(3)])
 
     @classmethod
