@@ -17,11 +17,11 @@ any), ``send_time`` = the emulator's monotonic time at packing, ``p_FT`` =
 ``--target``, or the ``--target-script`` interpolated at ``send_time`` −
 T_first (T_first: when the first valid chaser state arrived, the run's
 start; held at its first row before that and after its last row), or
-``--target`` moved by ``--move``, the measured
-chaser pose = the emulated robot's pose at that moment, and the applied
-echo (wire version 2): the sequence number of the active command and the
-monotonic time it became active (its due time rounded up to the robot's
-grid; no echo before the first command).
+``--target`` moved by ``--move``, the measured chaser pose = the emulated
+robot's pose at that moment, and the applied echo (wire version 2): the
+sequence number of the active command and the monotonic time it became
+active (its due time rounded up to the robot's grid; no echo before the
+first command).
 
 ``--move AFTER:VX,VY,VZ:FOR``: the target point starts at ``--target`` and,
 AFTER seconds after the first valid chaser state arrived (the run's start,
