@@ -229,7 +229,7 @@ def _hil_run(duration: float, sender: str, *, scenario: str = "test6"):
     return hil, _most_in_window(record.out_time[: record.n_out])
 
 
-_ROW = "{:<47} {:>7} {:>7} {:>7} {:>8} {:>8} {:>6}"
+_ROW = "{:<47} {:>7} {:>7} {:>7} {:>8} {:>8} {:>6} {:>8}"
 
 
 def _print_row(name: str, timing, most: int) -> None:
@@ -242,6 +242,7 @@ def _print_row(name: str, timing, most: int) -> None:
             f"{timing.lateness_max * 1e3:.2f}",
             f"{timing.missed_fraction:.3%}",
             most,
+            f"{timing.compute_p50 * 1e3:.3f}",
         ),
         flush=True,
     )
@@ -259,7 +260,7 @@ def bench_hil(duration: float = 60.0, *, inline: bool = True) -> list[dict]:
     datagrams in 20 ms.
     """
     rows = []
-    print(_ROW.format("run", "RTF", "p50 ms", "p99 ms", "max ms", "missed", "/20ms"))
+    print(_ROW.format("run", "RTF", "p50 ms", "p99 ms", "max ms", "missed", "/20ms", "compute"))
     for busy in (False, True):
         label = "one core busy" if busy else "idle"
         with _busy_core(busy):
@@ -282,7 +283,7 @@ def soak_hil(duration: float = 600.0) -> dict:
     it passes when it does not abort (the default policy: 100 consecutive
     misses, as KUKA RSI)."""
     print(f"soak: saros hil test6 for {duration:g} s, stress-ng --cpu 1 running", flush=True)
-    print(_ROW.format("run", "RTF", "p50 ms", "p99 ms", "max ms", "missed", "/20ms"))
+    print(_ROW.format("run", "RTF", "p50 ms", "p99 ms", "max ms", "missed", "/20ms", "compute"))
     with _busy_core(True):
         hil, most = _hil_run(duration, "process")
     timing = hil.timing

@@ -85,6 +85,11 @@ class TimingSummary:
     #: Of the cycles missed, those the sender process dropped (handed over
     #: too late, or the burst guard); the rest the loop skipped itself.
     sender_dropped: int = 0
+    #: The loop's own work per cycle computed (s): advancing the simulation
+    #: (a catch-up included) and the publish, not the waits. When it nears
+    #: the period, the host cannot keep up, however the loop paces.
+    compute_p50: float = math.nan
+    compute_p99: float = math.nan
 
     @property
     def realtime_factor(self) -> float:
@@ -106,6 +111,8 @@ class TimingSummary:
                 f"lateness p50 {self.lateness_p50 * 1e3:.3f} ms, "
                 f"p99 {self.lateness_p99 * 1e3:.3f} ms, max {self.lateness_max * 1e3:.3f} ms; "
                 f"later than the limit: {self.late_cycles}",
+                f"compute per cycle p50 {self.compute_p50 * 1e3:.3f} ms, "
+                f"p99 {self.compute_p99 * 1e3:.3f} ms, of the {self.period * 1e3:g} ms period",
             ]
             + ([f"real-time scheduling: {self.realtime}"] if self.realtime else [])
             + ([f"ABORTED: {self.abort_reason}"] if self.aborted else [])
@@ -131,6 +138,7 @@ class DeadlineMonitor:
         self.late_cycles = 0
         self.missed_cycles = 0
         self.abort_reason = ""
+        self.compute: list[float] = []  # s, per cycle computed (see TimingSummary)
 
     def observe(self, cycle: int, sim_time: float, deadline: float, sent: float, missed: int):
         self.record.cycle.append(cycle)
@@ -151,6 +159,10 @@ class DeadlineMonitor:
                 f"(limit {self.abort_after})"
             )
 
+    def computed(self, seconds: float) -> None:
+        """Records the loop's work on one cycle (``TimingSummary.compute_p50``)."""
+        self.compute.append(seconds)
+
     def unsent(self, count: int) -> None:
         """Counts ``count`` slots at the end of a run that went without their
         datagram and that no later cycle's ``missed`` reports (a run's last
@@ -166,6 +178,7 @@ class DeadlineMonitor:
         lateness = self.record.as_arrays()["lateness"]
         if len(lateness) == 0:
             lateness = np.array([math.nan])
+        compute = np.asarray(self.compute) if self.compute else np.array([math.nan])
         return TimingSummary(
             period=self.period,
             cycles_sent=len(self.record.cycle),
@@ -178,6 +191,8 @@ class DeadlineMonitor:
             late_cycles=self.late_cycles,
             aborted=self.should_abort,
             abort_reason=self.abort_reason,
+            compute_p50=float(np.percentile(compute, 50)),
+            compute_p99=float(np.percentile(compute, 99)),
         )
 
 
@@ -300,8 +315,10 @@ def _run_cycles(
     lead = 0.0
     while cycle <= last_cycle:
         sim_time = cycle * period
+        began = clock()
         if cycle > 0:
             advance(sim_time)
+        compute = clock() - began
         if stall is not None:
             stall(cycle)
         deadline = start + sim_time
@@ -314,20 +331,24 @@ def _run_cycles(
             missed += skip_to - cycle
             cycle = skip_to
             sim_time = cycle * period
+            began = clock()
             advance(sim_time)
-            deadline = start + sim_time
             now = clock()
+            compute += now - began
+            deadline = start + sim_time
         if missed:
             now = wait_until(deadline - lead, clock=clock, sleep=sleep)
         if len(recent) == BURST_LIMIT and now - recent[0] < BURST_WINDOW:
             # A descheduled loop can bunch sends up even at one per slot:
             # this slot is skipped rather than make a burst.
+            monitor.computed(compute)
             missed += 1
             cycle += 1
             continue
         if link_flags is not None:
             link_flags.flags = Status.DEADLINE_MISSED if missed else Status(0)
         publish()
+        monitor.computed(compute + clock() - now)
         sent = sent_at() if sent_at is not None else clock()
         if not math.isfinite(sent):
             sent = clock()
@@ -434,8 +455,10 @@ def _run_ahead(
     stopped = False
     while cycle <= last_cycle:
         sim_time = cycle * period
+        began = clock()
         if cycle > 0:
             advance(sim_time)
+        compute = clock() - began
         if stall is not None:
             stall(cycle)
         now = clock()
@@ -445,11 +468,13 @@ def _run_ahead(
             cycle = min(math.floor((now - start) / period) + 1, last_cycle)
             sim_time = cycle * period
             advance(sim_time)
+            compute += clock() - now
             now = clock()
         if link_flags is not None:
             link_flags.flags = Status(0)  # the sender sets DEADLINE_MISSED
         sender.plan(cycle, start + sim_time)
         publish()
+        monitor.computed(compute + clock() - now)
         observe_sent()
         if monitor.should_abort or (stop is not None and stop()):
             stopped = True

@@ -361,6 +361,9 @@ def timing_markdown(hil: HilResult) -> str:
         f"| lateness p50 / p99 / max | {timing.lateness_p50 * 1e3:.3f} / "
         f"{timing.lateness_p99 * 1e3:.3f} / {timing.lateness_max * 1e3:.3f} ms |",
         f"| cycles later than the limit | {timing.late_cycles} |",
+        f"| compute per cycle p50 / p99 (simulation and publish, of the "
+        f"{timing.period * 1e3:g} ms period) | {timing.compute_p50 * 1e3:.3f} / "
+        f"{timing.compute_p99 * 1e3:.3f} ms |",
         f"| datagrams sent / send errors | {hil.sent.sent} / {hil.sent.error_count} |",
         f"| target states accepted / lost | {hil.receiver.accepted} / {hil.receiver.lost} |",
         f"| sequence jumps accepted (resynchronized) | {hil.receiver.resynchronized} |",

@@ -389,6 +389,9 @@ def _paced(duration, stall_at=None, stall=0.2, policy="warn", abort_after=25):
 def test_pacing_sends_one_datagram_per_cycle_on_time():
     summary, sent, monitor = _paced(2.0)
     assert summary.cycles_sent == 501 and summary.cycles_missed == 0
+    # The loop's own work: the 0.3 ms advance and a few clock reads, not the
+    # waits between cycles.
+    assert 0.3e-3 <= summary.compute_p50 <= summary.compute_p99 < 0.32e-3
     assert summary.lateness_max < 1e-4
     assert abs(summary.realtime_factor - 1.0) < 1e-3
     np.testing.assert_allclose(np.diff(sent), PERIOD, atol=1e-4)
@@ -398,6 +401,8 @@ def test_pacing_sends_one_datagram_per_cycle_on_time():
 def test_a_stall_is_skipped_and_counted_never_burst():
     summary, sent, monitor = _paced(2.0, stall_at=100, stall=0.2)
     # 200 ms = 50 cycles late: the slots that passed are skipped, not sent.
+    # The stall is the host's, not the loop's work (the catch-up is).
+    assert summary.compute_p99 < 0.7e-3
     assert 49 <= summary.cycles_missed <= 51
     assert summary.cycles_sent + summary.cycles_missed == 501
     windows = [np.sum((sent >= t) & (sent < t + 0.020)) for t in sent]
