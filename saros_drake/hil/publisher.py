@@ -8,7 +8,7 @@ import numpy as np
 from pydrake.common.eigen_geometry import Quaternion
 from pydrake.common.value import AbstractValue
 from pydrake.math import RigidTransform, RotationMatrix
-from pydrake.systems.framework import BasicVector, LeafSystem
+from pydrake.systems.framework import BasicVector, LeafSystem, ValueProducer
 
 from saros_drake.config import HilConfig
 from saros_drake.hil.quaternion import rotation_angle, slerp
@@ -98,6 +98,20 @@ class EposPublisher(LeafSystem):
         self.DeclareDiscreteState(BasicVector(initial))
         self.DeclarePeriodicDiscreteUpdateEvent(self._period, 0.0, self._update)
         self.DeclareForcedPublishEvent(self._send)
+        # The cycle's command is computed once: the forced publish at t_k
+        # sends it, and the update at t_k (the next AdvanceTo's first event)
+        # makes it the state; both see the same state and pose.
+        self._next = self.DeclareCacheEntry(
+            "the next state: the command sent this cycle",
+            ValueProducer(
+                allocate=lambda: AbstractValue.Make(np.zeros(_STATE_SIZE)),
+                calc=lambda context, value: value.set_value(self._command(context)),
+            ),
+            prerequisites_of_calc={
+                self.xd_ticket(),
+                self.input_port_ticket(self._pose.get_index()),
+            },
+        )
         state = {self.xd_ticket()}
         self.DeclareVectorOutputPort(
             "commanded_p_FS", 3, lambda c, o: o.SetFromVector(self._x(c)[_P]), state
@@ -171,10 +185,10 @@ class EposPublisher(LeafSystem):
         return x
 
     def _update(self, context, discrete_state):
-        discrete_state.get_mutable_vector().SetFromVector(self._command(context))
+        discrete_state.get_mutable_vector().SetFromVector(self._next.Eval(context))
 
     def _send(self, context):
-        x = self._command(context)
+        x = self._next.Eval(context)
         quaternion = x[_Q]
         R_FS = RotationMatrix(Quaternion(quaternion)).matrix()
         w = self._rate.Eval(context)

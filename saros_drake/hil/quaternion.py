@@ -20,9 +20,16 @@ def _half_angle(q0: np.ndarray, q1: np.ndarray) -> float:
     atan2 of the vector and scalar parts of conj(q0)·q1: accurate for small
     angles too, where acos of the dot product is not.
     """
-    w0, v0, w1, v1 = q0[0], q0[1:], q1[0], q1[1:]
-    vector = w0 * v1 - w1 * v0 - np.cross(v0, v1)
-    return math.atan2(float(np.linalg.norm(vector)), abs(float(np.dot(q0, q1))))
+    # On Python floats: numpy's cross and norm of 3-vectors cost ~100 µs
+    # together, and this runs in every cycle of the link (250 Hz).
+    w0, x0, y0, z0 = np.asarray(q0, dtype=float).tolist()
+    w1, x1, y1, z1 = np.asarray(q1, dtype=float).tolist()
+    # The vector part of conj(q0)·q1: w0 v1 - w1 v0 - v0 × v1.
+    x = w0 * x1 - w1 * x0 - (y0 * z1 - z0 * y1)
+    y = w0 * y1 - w1 * y0 - (z0 * x1 - x0 * z1)
+    z = w0 * z1 - w1 * z0 - (x0 * y1 - y0 * x1)
+    dot = w0 * w1 + x0 * x1 + y0 * y1 + z0 * z1
+    return math.atan2(math.sqrt(x * x + y * y + z * z), abs(dot))
 
 
 def rotation_angle(q0: np.ndarray, q1: np.ndarray) -> float:

@@ -46,7 +46,6 @@ without the two hosts' clocks having to agree), at most
 ``MAX_PREDICTION_HORIZON`` and inside the target workspace box.
 """
 
-import dataclasses
 import math
 import struct
 import sys
@@ -230,12 +229,23 @@ class ReceiverState:
     round_trip_samples: int = 0
 
     def copy(self) -> "ReceiverState":
-        return dataclasses.replace(
-            self,
-            p_FT=self.p_FT.copy(),
-            rejected=dict(self.rejected),
-            velocity_F=self.velocity_F.copy(),
-        )
+        """A copy whose mutable fields (p_FT, rejected, velocity_F) are its
+        own; the rest is immutable (numbers, tuples, the frozen Candidate,
+        whose p_FT nothing writes to) and shared."""
+        # Not dataclasses.replace, which re-runs __init__ on every field:
+        # this runs twice a 4 ms cycle of the link (below).
+        copied = object.__new__(ReceiverState)
+        copied.__dict__.update(self.__dict__)
+        copied.p_FT = self.p_FT.copy()
+        copied.rejected = dict(self.rejected)
+        copied.velocity_F = self.velocity_F.copy()
+        return copied
+
+    def __deepcopy__(self, memo) -> "ReceiverState":
+        # Drake clones an abstract state with copy.deepcopy before every
+        # update; the generic deepcopy walks every field: 75 µs a copy on
+        # this VM, against 11 µs for this.
+        return self.copy()
 
 
 def _plausible(p_FT, send_time: float, p_ref, send_time_ref: float, max_speed: float) -> bool:
