@@ -100,6 +100,17 @@ def _go_at(process: subprocess.Popen, at_cycle: int):
     return go
 
 
+def _kernel_drops(port: int) -> int:
+    """The datagrams the kernel dropped (receive buffer full) for the UDP
+    socket bound to 127.0.0.1:``port``: /proc/net/udp's last column."""
+    local = f"0100007F:{port:04X}"
+    for line in Path("/proc/net/udp").read_text().splitlines()[1:]:
+        fields = line.split()
+        if fields[1] == local:
+            return int(fields[-1])
+    raise AssertionError(f"no UDP socket on 127.0.0.1:{port} in /proc/net/udp")
+
+
 def _readme_commands() -> list[str]:
     """The commands of the README's "Hardware in the loop" block, without
     their comments and the shell's trailing '&'."""
@@ -576,9 +587,11 @@ def test_fuzzed_foreign_and_forged_datagrams_are_all_rejected_and_counted(tmp_pa
     go = _go_at(fuzzer, 0)
 
     try:
-        hil = _run(config, link, stall=go)
+        hil = run_hil(config, link=link, stall=go)
+        dropped = _kernel_drops(listen)  # before the socket closes
         out, err = fuzzer.communicate(timeout=60)
     finally:
+        link.close()
         if fuzzer.poll() is None:
             fuzzer.kill()
     assert fuzzer.returncode == 0, err
@@ -588,9 +601,16 @@ def test_fuzzed_foreign_and_forged_datagrams_are_all_rejected_and_counted(tmp_pa
     state = hil.receiver
     print(
         f"\nfuzz: sent {sent}; accepted {state.accepted}; rejected "
-        f"{ {k: v for k, v in state.rejected.items() if v} }; "
-        f"real-time factor {hil.timing.realtime_factor:.5f}"
+        f"{ {k: v for k, v in state.rejected.items() if v} }; dropped by the kernel "
+        f"{dropped}; real-time factor {hil.timing.realtime_factor:.5f}"
     )
+    # Every datagram is accepted, counted as rejected, or was dropped by the
+    # kernel: ~4400 a second fill the receive buffer (1 MB asked; it held
+    # ~2500 of these measured) within a stall of the host longer than ~0.5
+    # s, and which ones it dropped is unknown, so then only the sum is exact.
+    assert state.accepted + sum(state.rejected.values()) + dropped == sum(sent.values())
+    if dropped:
+        return
     assert state.accepted == sent["genuine"] and state.lost == 0
     assert state.rejected["foreign"] == sent["foreign"]
     assert state.rejected["too_fast"] == sent["fast"]
