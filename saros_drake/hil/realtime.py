@@ -468,8 +468,9 @@ def _run_ahead(
             cycle = min(math.floor((now - start) / period) + 1, last_cycle)
             sim_time = cycle * period
             advance(sim_time)
-            compute += clock() - now
-            now = clock()
+            caught_up = clock()
+            compute += caught_up - now
+            now = caught_up
         if link_flags is not None:
             link_flags.flags = Status(0)  # the sender sets DEADLINE_MISSED
         sender.plan(cycle, start + sim_time)
