@@ -45,8 +45,8 @@ def feedback_alone():
 
 
 def test_cooperative_reach_disturbs_the_attitude_30_times_less(feedback_alone):
-    """Measured: 4.1e-3 rad with feedback alone, 1.3e-5 rad cooperative
-    (319×); the shipped scenario passes its own criteria too."""
+    """Measured: 4.0e-3 rad with feedback alone, 9.3e-6 rad cooperative
+    (437×); the shipped scenario passes its own criteria too."""
     cooperative = run_scenario("test6_cooperative")
     assert cooperative.passed, [c for c in cooperative.criteria if not c.passed]
     alone, together = _peak_attitude_error(feedback_alone), _peak_attitude_error(cooperative.log)
@@ -57,7 +57,7 @@ def test_cooperative_reach_disturbs_the_attitude_30_times_less(feedback_alone):
     assert cooperative.log["distance_error"][-1] < 1e-5
     # Cancelling the reaction as it happens costs what the reaction itself
     # integrates to; feedback alone lets the attitude wander and spends less
-    # (measured: 9.59 against 8.39 N·m·s of ∫|τ|, 11.0 against 3.3 N²m²s).
+    # (measured: 9.64 against 8.39 N·m·s of ∫|τ|, 11.0 against 3.3 N²m²s).
     spent_alone, _ = _impulse(feedback_alone)
     spent_together, _ = _impulse(cooperative.log)
     reaction = cooperative.log["robot_torque_on_satellite"]
@@ -85,11 +85,11 @@ def test_holding_the_attitude_costs_the_arms_momentum_and_a_slower_arm_pays_it(
     of that momentum. Feedback alone lets the free satellite take about a
     fifth of it (its inertia against the ensemble's; the arm's torque on a
     free satellite integrates to 7.2 N·m·s over 2-10 s, on a held one to
-    9.1) and corrects the attitude it leaves. Measured: 9.57 against 8.38
-    N·m·s (1.14×), no limit of the arm changed. The momentum scales with
+    9.1) and corrects the attitude it leaves. Measured: 9.64 against 8.39
+    N·m·s (1.15×), no limit of the arm changed. The momentum scales with
     the arm's speed, so a cooperative arm 15 % slower spends what feedback
-    alone spends (8.47, 1.01×), keeps the 350× smaller attitude error, and
-    still reaches the handle 1.5 s sooner (7.4 s against 8.9 s): with the
+    alone spends (8.59, 1.02×), keeps the 480× smaller attitude error, and
+    still reaches the handle 1.4 s sooner (7.5 s against 8.9 s): with the
     satellite held, dynamic correction no longer chases a target that the
     attitude error moves.
     """
@@ -108,12 +108,14 @@ def test_holding_the_attitude_costs_the_arms_momentum_and_a_slower_arm_pays_it(
 
 def test_impulse_over_the_period_beats_a_sample_at_its_start(feedback_alone):
     """The mean of the coming period (what ruckig's plan knows) against the
-    value at the period's start. Measured: 1.3e-5 and 1.1e-3 rad."""
+    value at the period's start. Measured: 9.3e-6 and 2.8e-4 rad (30×; 100×
+    while the plan was made anew every period, whose correction pulses a
+    sample at the period's start caught worst)."""
     impulse = _peak_attitude_error(run_scenario(_test6(cooperative=True)).log)
     start = _peak_attitude_error(
         run_scenario(_test6(cooperative=True, feedforward_sampling="start")).log
     )
-    assert impulse * 30.0 < start < _peak_attitude_error(feedback_alone)
+    assert impulse * 10.0 < start < _peak_attitude_error(feedback_alone)
 
 
 @pytest.mark.parametrize("model_error", [0.1, -0.1])
@@ -126,7 +128,7 @@ def test_a_10_percent_wrong_model_still_helps_5_times(feedback_alone, model_erro
 def test_a_fast_reach_is_slowed_down_so_the_actuator_never_saturates():
     """Limits 4× (v), 16× (a), 64× (j) and a 5 N·m actuator: cancelling that
     reach would need several times the actuator; the move is retimed
-    (measured s = 0.29: 5.9 s instead of 4.6 s) and the torque stays below
+    (measured s = 0.30: 5.9 s instead of 4.6 s) and the torque stays below
     the budget (0.8 × 5 N·m), while feedback alone lets the attitude go."""
 
     def fast(config):
@@ -191,18 +193,16 @@ def test_a_non_optimal_ruckig_profile_is_replaced():
     q, v, a, goal = (np.array(_FLIP[name]) for name in ("q", "v", "a", "goal"))
     raw = generator._moves.move(q, v, a, goal, generator._limits)
     assert raw.duration > 8.4  # ruckig's own answer
-    (q1, v1, a1), duration, replanned = generator._moves.move_step(
-        q, v, a, goal, generator._limits, _FLIP["previous_duration"]
-    )
+    moves, limits = generator._moves, generator._limits
+    move, replanned = moves.plan(q, v, a, goal, limits, _FLIP["previous_duration"])
     assert replanned
-    assert duration == pytest.approx(_FLIP["previous_duration"] - 0.125, abs=0.02)
+    assert move.duration == pytest.approx(_FLIP["previous_duration"] - 0.125, abs=0.02)
+    q1, v1, a1 = moves.step_along(move, goal, 0, limits)
     # The replacement keeps the limits (relaxed by 1e-9 only).
     assert np.all(np.abs(v1) <= 0.1 * (1 + 1e-9)) and np.all(np.abs(a1) <= 0.05 * (1 + 1e-9))
     # Without a previous plan to compare with, nothing is replaced.
-    _, plain_duration, plain_replanned = generator._moves.move_step(
-        q, v, a, goal, generator._limits, 0.0
-    )
-    assert not plain_replanned and plain_duration == raw.duration
+    plain, plain_replanned = moves.plan(q, v, a, goal, limits, 0.0)
+    assert not plain_replanned and plain.duration == raw.duration
 
 
 def test_simulation5_replaces_the_flips_it_meets():

@@ -88,11 +88,15 @@ def test_whole_log_invariants(name):
     assert np.all(np.abs(log["actuator_torque"]) <= limit)
     low = np.asarray(result.config.joint_trajectory.min_position)
     high = np.asarray(result.config.joint_trajectory.max_position)
-    # Between samples the reference is the quintic through ruckig's states,
-    # which are inside the limits; at a limit it passes it by its
-    # integration's rounding (measured 7.5e-9 rad, joint 3 at 0, Simulation 5).
-    assert np.all(log["desired_joint_positions"] >= low - 1e-8)
-    assert np.all(log["desired_joint_positions"] <= high + 1e-8)
+    # Between samples the reference is the quintic through the generator's
+    # states, which are inside the limits; at a limit it passes it by what
+    # RK3 leaves of the quintic's highest terms (joint_reference.STATE_SCALE:
+    # the step control does not watch them). Measured: 6.2e-8 rad, joint 3
+    # at 0 in Simulation 5, a period before a move ends there (7.5e-9 while
+    # ruckig planned anew every period: its correction pulses kept the
+    # steps shorter).
+    assert np.all(log["desired_joint_positions"] >= low - 1e-7)
+    assert np.all(log["desired_joint_positions"] <= high + 1e-7)
     for name_ in log:
         assert np.all(np.isfinite(log[name_])), name_
     # Torque-free with control off: the actuator torque is exactly zero (a

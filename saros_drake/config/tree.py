@@ -115,7 +115,11 @@ class JointTrajectoryConfig:
     )
     #: Recompute p_AT from the current satellite pose every period (Eq.
     #: 2.39-2.41, the report's dynamic correction). False freezes p_AT at the
-    #: moment the robot is switched on.
+    #: moment the robot is switched on. With it, a move keeps its goal
+    #: while the goal drifts (the satellite turning under the arm's
+    #: reaction) by less than 0.5 mrad on every joint, else replans; once the
+    #: arm rests, the drift reaches it through a smooth low-pass
+    #: (BUILD_NOTES.md).
     dynamic_correction: bool = True
 
 

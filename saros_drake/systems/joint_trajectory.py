@@ -28,7 +28,7 @@ from saros_drake.kinematics import (
     inverse_kinematics_unchecked,
     target_in_arm_frame_unchecked,
 )
-from saros_drake.systems import joint_reference
+from saros_drake.systems import goal_drift, joint_reference
 from saros_drake.systems.ruckig_moves import Limits, RuckigMoves
 
 #: Joints of the TRR arm.
@@ -41,12 +41,37 @@ _DEFAULT_GEOMETRY = ArmGeometry()
 # gets no feed-forward (see _period_loads).
 _HOLD_RATE = 1e-3
 _HOLD_TORQUE = 0.1
+# Joint rate (rad/s) and acceleration (rad/s²) below which a reference
+# state counts as quiet for the same purpose (see _quiet).
+_HOLD_VELOCITY = 1e-3
+_HOLD_ACCELERATION = 1e-5
+# A drift of the goal from the move's goal beyond this (rad, on a joint)
+# during a move is the move's: ruckig replans towards the goal of the
+# moment. Below it the move keeps its goal and what drifted is left to the
+# low-pass at the move's end: 0.5 mrad at the arm's reach of ~1.5 m is
+# ~0.75 mm of the hand, inside the reach's 1 mm, so the move's end is still
+# the reach's. Measured on Test 6 (drifts by 0.023 rad over its reach):
+# 1,536 integrator steps (2,951 with a plan every period) and within 1 mm
+# of the handle 8.9 s after the switch-on, as with a plan every period
+# (with 2 mrad here: 1,413 steps, 9.9 s).
+_HOLD_DISTANCE = 5e-4
+# The drift (rad, on a joint) the low-pass follows while the move rests:
+# its lag, ~4 ġ / ω at the start of a steady drift ġ (1.3 mrad for a goal
+# set drifting at 1 mrad/s), must stay inside it, or the move takes over
+# and replans every period.
+_DRIFT_DISTANCE = 2e-3
 # Samples of a move's predicted reaction torque when its peak is checked
 # against the torque budget.
 _BUDGET_SAMPLES = 33
 # Zero three-vector (rest, an unconnected input), shared and read-only.
 _ZEROS = np.zeros(NUM_JOINTS)
 _ZEROS.flags.writeable = False
+_NO_CORRECTION = np.zeros((goal_drift.ORDER + 1) * NUM_JOINTS)
+_NO_CORRECTION.flags.writeable = False
+# The move_plan group without a plan: origin, elapsed periods (-1: none),
+# relaxed (see JointTrajectoryGenerator._follow_plan).
+_NO_PLAN = np.array([0.0] * 3 * NUM_JOINTS + [-1.0, 0.0])
+_NO_PLAN.flags.writeable = False
 
 
 def _limit_vector(config: JointTrajectoryConfig, name: str, *, positive: bool) -> np.ndarray:
@@ -85,6 +110,19 @@ class JointTrajectoryGenerator(LeafSystem):
     counted, never raised. The ruckig steps are those of
     :class:`~saros_drake.systems.ruckig_moves.RuckigMoves`, whose module
     docstring says how the position limits are kept.
+
+    With dynamic correction the goal moves every period (the satellite
+    turns under the arm's reaction). ruckig's move heads for the goal of
+    the period it starts in and keeps it while the goal drifts less than
+    ``_HOLD_DISTANCE`` from it; a larger drift replans the move towards
+    the goal of the moment. Once the move rests on its goal, the drift
+    reaches the reference through the low-pass of
+    :mod:`~saros_drake.systems.goal_drift` (its module docstring says why
+    not a new plan every period), whose offset moves into the move's goal
+    at every period, which changes nothing the reference does. A drift the
+    low-pass would follow faster than a joint limit allows, or beyond
+    ``_DRIFT_DISTANCE``, is the move's again. The reference stays inside
+    the joint limits.
 
     Between samples the servo follows the plan through the C++ reference of
     :mod:`saros_drake.systems.joint_reference`: at every sample this system
@@ -145,8 +183,8 @@ class JointTrajectoryGenerator(LeafSystem):
     Discrete state (one group each, in this order):
 
     * ``q_d`` (3, rad), ``v_d`` (3, rad/s), ``a_d`` (3, rad/s²): the planned
-      kinematic state at the end of the current period, the state of record
-      of the ruckig loop.
+      kinematic state at the end of the current period (the move's plus
+      the drift's low-pass), the state of record of the reference.
     * ``p_AT`` (3, m, in A): the target vector last used; with
       ``dynamic_correction`` False it is the value frozen at the rising edge
       of ``enable`` (recomputed at every rising edge).
@@ -166,10 +204,21 @@ class JointTrajectoryGenerator(LeafSystem):
       continuation of the previous one and a plan from limits relaxed by
       1e-9 was taken instead (:mod:`~saros_drake.systems.ruckig_moves`,
       "Non-optimal profiles").
+    * ``move`` (9): ruckig's own state at the end of the current period
+      (q, then v, then a of each joint), the state of record of the ruckig
+      loop.
+    * ``move_goal`` (3, rad): the goal the move heads for.
+    * ``correction`` (15): the drift's low-pass's state at the end of the
+      current period (:class:`~saros_drake.systems.goal_drift.GoalDriftFilter`;
+      zero without a drift).
+    * ``move_plan`` (11): the plan the move follows: the state it was
+      planned from (q, v, a), the periods since (-1: no plan), and 1.0 if
+      it is the relaxed plan that replaced a non-optimal profile.
 
     Initially q_d = ``initial_positions``, v_d = a_d = 0, p_AT = the end
     effector there, not enabled, reachable 1.0, no rejected inputs, the
-    reference holding q_d, no compensation, s = 1.
+    reference holding q_d, no compensation, s = 1, the move at rest on
+    q_d with that as its goal, no correction.
 
     The system holds no ruckig object: each update builds its inputs from
     the discrete state and calls the offline ``calculate`` through its
@@ -215,6 +264,13 @@ class JointTrajectoryGenerator(LeafSystem):
         # The ruckig planning on plain numbers (unchanging, shared by every
         # context).
         self._moves = RuckigMoves(self._q_min, self._q_max, period)
+        self._dynamic_correction = bool(config.dynamic_correction)
+        # The limits as floats for the low-pass's check in _drift_fits, every
+        # period (the mean jerk over a period as the change of acceleration).
+        self._drift_v_max = tuple(self._limits.velocity.tolist())
+        self._drift_a_max = tuple(self._limits.acceleration.tolist())
+        self._drift_da_max = tuple((self._limits.jerk * period).tolist())
+        self._drift = goal_drift.GoalDriftFilter(period)
         # Per joint, the longest move from rest that surely ends within half
         # a period. The jerk-limited rest-to-rest move of a distance d (jerk
         # ±j_max for τ, 2τ, τ) covers d = 2 j_max τ³ in 4τ with peak
@@ -231,7 +287,6 @@ class JointTrajectoryGenerator(LeafSystem):
         )
         self._settle_distance = 2.0 * limits.jerk * tau**3
         self._settle_floats = tuple(self._settle_distance.tolist())
-        self._dynamic_correction = bool(config.dynamic_correction)
         self._geometry = geometry
         self._dynamics = dynamics
         self._servo_feedforward = bool(servo_feedforward)
@@ -282,6 +337,10 @@ class JointTrajectoryGenerator(LeafSystem):
         self._scale_index = self.DeclareDiscreteState([1.0])
         self._duration_index = self.DeclareDiscreteState([0.0])
         self._replans_index = self.DeclareDiscreteState([0.0])
+        self._move_index = self.DeclareDiscreteState(np.concatenate([q0, zeros, zeros]))
+        self._move_goal_index = self.DeclareDiscreteState(q0)
+        self._correction_index = self.DeclareDiscreteState(_NO_CORRECTION)
+        self._move_plan_index = self.DeclareDiscreteState(_NO_PLAN)
         # The groups as plain ints, in the order _calc_plan unpacks them
         # (Drake copies cache values, the plan's group list too, with contexts).
         self._groups = tuple(
@@ -299,6 +358,10 @@ class JointTrajectoryGenerator(LeafSystem):
                 self._scale_index,
                 self._duration_index,
                 self._replans_index,
+                self._move_index,
+                self._move_goal_index,
+                self._correction_index,
+                self._move_plan_index,
             )
         )
         # No feed-forward (no model, or an arm at rest on a still satellite),
@@ -380,7 +443,8 @@ class JointTrajectoryGenerator(LeafSystem):
         group = context.get_discrete_state().get_value
         (q_index, v_index, a_index, p_AT_index, enabled_index, reachable_index,
          rejected_index, input_index, compensation_index, scale_index,
-         duration_index, replans_index) = self._groups  # fmt: skip
+         duration_index, replans_index, move_index, move_goal_index,
+         correction_index, plan_index) = self._groups  # fmt: skip
         groups = []
         # Each input once: an Eval costs more than the arithmetic on it.
         X_WS = self._pose_port.Eval(context)
@@ -400,49 +464,128 @@ class JointTrajectoryGenerator(LeafSystem):
         if enabled != was_enabled:
             groups.append((enabled_index, [1.0 if enabled else 0.0]))
 
+        # The reference (the servo's, the state of record) is ruckig's move
+        # plus the low-pass of the goal's drift (module goal_drift).
         q, v, a = group(q_index), group(v_index), group(a_index)
-        q_list = q.tolist()
+        start = (q, v, a)
+        move = group(move_index)
+        move_state = (move[:3], move[3:6], move[6:])
+        move_goal = group(move_goal_index)
+        correction = group(correction_index)
+        plan = group(plan_index)
+        plan_state = None  # the move's plan after this period (None: none)
         scale = previous_scale = group(scale_index)[0]
         previous_duration = group(duration_index)[0]
-        at_rest = not (any(v.tolist()) or any(a.tolist()))
-        start = (q, v, a)
-        end, duration = start, 0.0
+        goal = drift = None
+        held = False
         if enabled:
             groups.append((p_AT_index, p_AT))
-            goal, is_reachable = self._joint_goal(p_AT, q_list[0])
+            goal_floats, is_reachable = self._joint_goal(p_AT, q.tolist()[0])
+            goal = np.array(goal_floats)
             reachable = 1.0 if is_reachable else 0.0
             if reachable != group(reachable_index)[0]:
                 groups.append((reachable_index, [reachable]))
-            if at_rest and all(
-                abs(g - x) <= d for g, x, d in zip(goal, q_list, self._settle_floats, strict=True)
+            if was_enabled and self._dynamic_correction:
+                offset = [g - h for g, h in zip(goal_floats, move_goal.tolist(), strict=True)]
+                if not (any(move[3:].tolist())):
+                    drift = offset  # the move rests: the low-pass follows the drift
+                elif max(map(abs, offset)) <= _HOLD_DISTANCE:
+                    held = True  # the move keeps its goal; the drift waits for its end
+        correction_end = None
+        if drift is not None:
+            correction_end = self._drift.step(correction, drift)
+            drift_end = self._drift.output(correction_end)
+            if not self._drift_fits(self._drift.output(correction), drift_end, drift):
+                drift = correction_end = None
+        if correction_end is None and not held and (correction.any() or goal is not None):
+            # The move takes over the whole reference (and, enabled, the new
+            # goal): at a rising edge, without dynamic correction, while
+            # disabled, during a move whose goal drifted beyond
+            # _HOLD_DISTANCE, or when the low-pass would break a limit.
+            if correction.any() or (goal is not None and goal_floats != tuple(move_goal.tolist())):
+                plan = _NO_PLAN  # a new state or goal: the move is planned anew
+            move_state, correction = start, None
+            if goal is not None:
+                move_goal = goal
+        move_q, move_v, move_a = move_state
+        move_at_rest = not (any(move_v.tolist()) or any(move_a.tolist()))
+        if correction_end is not None and move_at_rest and self._settled(drift_end, drift):
+            # The move is done and the low-pass has caught up with the
+            # drift: the goal itself, exactly at rest (the remainder is
+            # below the distance a move from rest covers in an eighth of a
+            # period), as a move from rest to it would end.
+            move_state, correction_end, move_goal = (goal, _ZEROS, _ZEROS), None, goal
+            correction = None
+            move_q, move_v, move_a = move_state
+        move_end, duration = move_state, 0.0
+        limits = self._limits.scaled(scale)
+        if goal is not None:
+            if move_at_rest and all(
+                abs(g - x) <= d
+                for g, x, d in zip(
+                    move_goal.tolist(), move_q.tolist(), self._settle_floats, strict=True
+                )
             ):
                 # From rest, a move this short ends within the period: the
-                # step lands on the goal at rest (what RuckigMoves.move_step
-                # returns, without building a ruckig trajectory).
-                # Dynamic correction moves a held goal by ~1e-9 rad a period.
-                end = (np.array(goal), _ZEROS, _ZEROS)
+                # step lands on the goal at rest (what a ruckig plan to it
+                # gives, without building a ruckig trajectory).
+                move_end = (move_goal.copy(), _ZEROS, _ZEROS)
             else:
-                goal = np.array(goal)
-                if at_rest:
-                    scale = self._move_scale(context, X_WS, R_WS, q, goal)
-                end, duration, replanned = self._moves.move_step(
-                    q, v, a, goal, self._limits.scaled(scale), previous_duration
+                if move_at_rest:
+                    scale = self._move_scale(context, X_WS, R_WS, move_q, move_goal)
+                    limits = self._limits.scaled(scale)
+                    plan = _NO_PLAN  # a move from rest starts a plan
+                move_end, duration, plan_state = self._follow_plan(
+                    move_state, move_goal, limits, plan, previous_duration
                 )
-                if replanned:
+                if plan_state is not None and plan_state[9] == 0.0 and plan_state[10] > 0.5:
                     groups.append((replans_index, [group(replans_index)[0] + 1.0]))
-        elif not at_rest:
-            end, duration = self._moves.brake_step(q, v, a, self._limits.scaled(scale))
-        end_at_rest = not (any(end[1].tolist()) or any(end[2].tolist()))
-        if end_at_rest:
+        elif not move_at_rest:
+            move_end, duration = self._moves.brake_step(move_q, move_v, move_a, limits)
+        if not (any(move_end[1].tolist()) or any(move_end[2].tolist())):
             scale = 1.0  # the move ends at rest: the next one is planned anew
         if scale != previous_scale:
             groups.append((scale_index, [scale]))
         if duration != previous_duration:
             groups.append((duration_index, [duration]))
+        if correction_end is None:
+            end = move_end
+            if correction is None or correction.any():
+                groups.append((correction_index, _NO_CORRECTION))
+        else:
+            n = NUM_JOINTS
+            if not (any(move_end[1].tolist()) or any(move_end[2].tolist())):
+                # The move rests on its goal: the low-pass's offset moves
+                # into the move's goal (and the move with it), as far as the
+                # joint limits let that goal go. The filter is linear and
+                # time-invariant, so shifting its input and output alike
+                # changes nothing the reference does, and the drift from
+                # the move's goal stays the lag the low-pass leaves.
+                moved = np.clip(move_end[0] + drift_end[:n], self._q_min, self._q_max)
+                shift = (moved - move_end[0]).tolist()
+                move_end = (moved, move_end[1], move_end[2])
+                move_goal = moved.copy()
+                correction_end = self._drift.shifted(correction_end, shift)
+                drift_end = self._drift.output(correction_end)
+            # Inside the joint limits: the move keeps them, and the drift
+            # only moves the reference towards a goal that is inside them.
+            end = (
+                np.clip(move_end[0] + drift_end[:n], self._q_min, self._q_max),
+                move_end[1] + drift_end[n : 2 * n],
+                move_end[2] + drift_end[2 * n :],
+            )
+            groups.append((correction_index, correction_end))
+        if move_goal.tolist() != group(move_goal_index).tolist():
+            groups.append((move_goal_index, move_goal))
+        groups.append((move_index, np.concatenate(move_end)))
+        if plan_state is None:
+            plan_state = _NO_PLAN
+        if plan_state is not _NO_PLAN or plan[9] >= 0.0:
+            groups.append((plan_index, plan_state))
         if end is not start:
             groups += ((q_index, end[0]), (v_index, end[1]), (a_index, end[2]))
         compensation_W, reference_input = self._period_loads(
-            context, X_WS, R_WS, start, end, at_rest and end_at_rest
+            context, X_WS, R_WS, start, end, self._quiet(start) and self._quiet(end)
         )
         groups.append((input_index, reference_input))
         groups.append((compensation_index, compensation_W))
@@ -452,14 +595,16 @@ class JointTrajectoryGenerator(LeafSystem):
 
     def _period_loads(self, context, X_WS, R_WS, start, end, resting):
         """The compensation torque (W) and the reference's input for the
-        period from ``start`` to ``end`` (``resting``: both at rest)."""
+        period from ``start`` to ``end`` (``resting``: both quiet, see
+        :meth:`_quiet`)."""
         position = self._hermite @ np.array([*start, *end])
         torque = None
         compensation_W = _ZEROS
-        # A period that starts and ends at rest needs the model only while
-        # the satellite turns or its actuator pushes: that is what moves an
-        # arm held at rest (a slew). Below these the feed-forward would be
-        # < 0.01 N·m, which the servo's integral takes.
+        # A period that starts and ends at rest (or nearly: the last of the
+        # goal drift's low-pass) needs the model only while the satellite
+        # turns or its actuator pushes: that is what moves an arm held at
+        # rest (a slew). Below these the feed-forward would be < 0.01 N·m,
+        # which the servo's integral takes.
         rate_port, torque_port = self._rate_port, self._torque_port
         w_WS_S = rate_port.Eval(context) if rate_port.HasValue(context) else _ZEROS
         feedback_W = torque_port.Eval(context) if torque_port.HasValue(context) else _ZEROS
@@ -492,6 +637,87 @@ class JointTrajectoryGenerator(LeafSystem):
         port = self._reference_port
         z = port.Eval(context) if port.HasValue(context) else self._zero_reference_state
         return compensation_W, joint_reference.reference_inputs(position, torque, z)
+
+    @staticmethod
+    def _quiet(state) -> bool:
+        """Whether a reference state (q, v, a) moves so little that its
+        loads are below what the servo's integral takes (< 1e-3 N·m of
+        M̃ θ̈ and of the velocity terms at the arm's inertias)."""
+        _, v, a = state
+        return max(map(abs, v.tolist())) <= _HOLD_VELOCITY and (
+            max(map(abs, a.tolist())) <= _HOLD_ACCELERATION
+        )
+
+    def _follow_plan(self, move_state, goal, limits, plan, previous_duration):
+        """One period of the move along its plan: (end state, the time the
+        plan needs from the start of the period, the plan's group value).
+
+        A move is planned once, from the state where it starts (rest, or
+        where it took over the reference), and then followed: ruckig's plan
+        computed again from that origin and sampled one more period on. Not
+        planned anew from each period's state: ruckig's time-synchronised
+        profile for a joint that does not set the duration is not unique,
+        and replanned every period it switched between them (towards a
+        fixed goal from rest, joint 1 reached -0.0306 rad/s where one plan
+        peaks at -0.0207). A step the position limits refuse brakes instead, and
+        the next period plans from there."""
+        moves, period = self._moves, self._period
+        if plan[9] >= 0.0:
+            origin = (plan[:3], plan[3:6], plan[6:9])
+            elapsed, relaxed = int(plan[9]) + 1, plan[10] > 0.5
+            move = moves.replay(*origin, goal, limits, relaxed)
+        else:
+            origin, elapsed = move_state, 0
+            move, relaxed = moves.plan(*origin, goal, limits, previous_duration)
+        end = moves.step_along(move, goal, elapsed, limits)
+        if end is None:
+            end, duration = moves.brake_step(*move_state, limits)
+            return end, duration, None
+        duration = move.duration - elapsed * period
+        if not (end[1].any() or end[2].any()):
+            return end, duration, None  # arrived: no plan left
+        return end, duration, np.array([*origin[0], *origin[1], *origin[2], elapsed, relaxed])
+
+    def _drift_fits(self, correction, correction_end, drift) -> bool:
+        """Whether the drift's low-pass (its outputs c, c', c'' at the
+        period's start and end) stays within the joint limits over the
+        period (velocity and acceleration at its end, mean jerk over it, as
+        the log's criteria measure the reference) and the drift itself
+        within ``_DRIFT_DISTANCE``."""
+        n = NUM_JOINTS
+        return (
+            max(map(abs, drift)) <= _DRIFT_DISTANCE
+            and all(
+                abs(x) <= m
+                for x, m in zip(correction_end[n : 2 * n], self._drift_v_max, strict=True)
+            )
+            and all(
+                abs(x) <= m for x, m in zip(correction_end[2 * n :], self._drift_a_max, strict=True)
+            )
+            and all(
+                abs(x - x0) <= m
+                for x, x0, m in zip(
+                    correction_end[2 * n :], correction[2 * n :], self._drift_da_max, strict=True
+                )
+            )
+        )
+
+    def _settled(self, correction, drift) -> bool:
+        """Whether the low-pass has caught up with ``drift``: its offset
+        from it, and what its velocity and acceleration would add in a
+        period, below the settle distance on every joint."""
+        n, T = NUM_JOINTS, self._period
+        return all(
+            abs(c - u) + abs(c_dot) * T + abs(c_ddot) * T * T <= d
+            for c, c_dot, c_ddot, u, d in zip(
+                correction[:n],
+                correction[n : 2 * n],
+                correction[2 * n :],
+                drift,
+                self._settle_floats,
+                strict=True,
+            )
+        )
 
     def _attitude_control_on(self, context) -> bool:
         port = self._control_port

@@ -30,7 +30,9 @@ unique time-optimal single-joint brake). The desired position is the first
 point of its own brake, so it never leaves the limits (a final clip removes
 the rounding the check allows, at most 1e-10 rad). The velocity,
 acceleration and jerk limits hold because every step is one period of a
-ruckig trajectory that starts from the current desired state.
+ruckig trajectory through the current desired state (the generator follows
+a move's plan from the state it started at: :meth:`plan`, :meth:`replay`,
+:meth:`step_along`).
 
 Non-optimal profiles. When a joint's state lies exactly on its velocity
 limit, ruckig 0.19.4 may return a valid but longer, non-time-optimal
@@ -160,12 +162,13 @@ class RuckigMoves:
                 return move
         return None
 
-    def move_step(self, q, v, a, goal, limits, previous_duration):
-        """One period towards ``goal``, or of the brake (module docstring):
-        the state at its end, the plan's duration, and whether a
-        non-optimal profile was replaced."""
+    def plan(self, q, v, a, goal, limits, previous_duration):
+        """The move from (q, v, a) to rest at ``goal`` (None when ruckig
+        finds none), and whether it is the plan from barely relaxed limits
+        that replaced a non-optimal profile (module docstring): a plan
+        longer than ``previous_duration`` less a period, the continuation
+        of the last one, is checked."""
         move = self.move(q, v, a, goal, limits)
-        replanned = False
         expected = previous_duration - self._period
         if move is not None and expected > 0.0 and move.duration > expected + _DURATION_SLACK:
             # Longer than the continuation of the last plan: ruckig may have
@@ -174,16 +177,27 @@ class RuckigMoves:
             # optimal one again.
             relaxed = self.move(q, v, a, goal, limits.scaled(1.0 + _RELAXATION))
             if relaxed is not None and relaxed.duration < move.duration - _DURATION_SLACK:
-                move, replanned = relaxed, True
-        if move is not None:
-            candidate = self._sample(move, goal)
-            # A move whose whole path stays inside the limits needs no brake
-            # check: the brake from any of its states is the shortest way to
-            # rest and goes no further than the move itself does.
-            if self._inside(move.position_extrema) or self._brake_stays_inside(*candidate, limits):
-                return self._clipped(*candidate), move.duration, replanned
-        end, duration = self.brake_step(q, v, a, limits)
-        return end, duration, False
+                return relaxed, True
+        return move, False
+
+    def replay(self, q, v, a, goal, limits, relaxed: bool):
+        """The move :meth:`plan` gave from (q, v, a), computed again (ruckig
+        is deterministic: the same inputs give the same trajectory)."""
+        return self.move(q, v, a, goal, limits.scaled(1.0 + _RELAXATION) if relaxed else limits)
+
+    def step_along(self, move, goal, elapsed: int, limits):
+        """The state of ``move`` at the end of its period ``elapsed`` (0:
+        the first), or None when there is no move or the step is refused
+        (its brake would leave the position limits: brake instead)."""
+        if move is None:
+            return None
+        candidate = self._sample(move, goal, (elapsed + 1) * self._period)
+        # A move whose whole path stays inside the limits needs no brake
+        # check: the brake from any of its states is the shortest way to
+        # rest and goes no further than the move itself does.
+        if self._inside(move.position_extrema) or self._brake_stays_inside(*candidate, limits):
+            return self._clipped(*candidate)
+        return None
 
     def brake_step(self, q, v, a, limits):
         """One period of the brake, and the brake's duration."""
@@ -192,15 +206,17 @@ class RuckigMoves:
         brake = self._brake(q, v, a, limits)
         return self._clipped(*self._sample(brake)), brake.duration
 
-    def _sample(self, trajectory: Trajectory, goal=None):
-        """The state one period along ``trajectory``; at its end, exact rest."""
-        if trajectory.duration <= self._period:
+    def _sample(self, trajectory: Trajectory, goal=None, time: float | None = None):
+        """The state ``time`` (by default one period) along ``trajectory``;
+        at its end, exact rest."""
+        time = self._period if time is None else time
+        if trajectory.duration <= time:
             # Snap to exact rest: ruckig's end state is within ~1e-10 rad of
             # the target in this loop, its velocity and acceleration ~1e-17.
             end = trajectory.at_time(trajectory.duration)[0] if goal is None else goal
             zeros = np.zeros(self._dofs)
             return np.array(end, dtype=float), zeros, zeros.copy()
-        return tuple(np.array(x) for x in trajectory.at_time(self._period))
+        return tuple(np.array(x) for x in trajectory.at_time(time))
 
     def _brake(self, q, v, a, limits) -> Trajectory:
         brake = self.trajectory(ControlInterface.Velocity, limits, q, v, a)

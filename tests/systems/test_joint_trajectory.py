@@ -31,6 +31,7 @@ from saros_drake.kinematics import (
     p_SA,
     target_in_arm_frame,
 )
+from saros_drake.systems import joint_trajectory
 from saros_drake.systems.joint_trajectory import JointTrajectoryGenerator
 
 CONFIG = JointTrajectoryConfig()
@@ -498,9 +499,13 @@ def test_a_ruckig_synchronisation_failure_does_not_stop_the_arm():
         Ruckig(3).calculate(inp, Trajectory(3))
     system = JointTrajectoryGenerator(CONFIG, [0.0, 0.0, 0.0])
     rows = [np.concatenate([q, v, a])]
+    plan, duration = joint_trajectory._NO_PLAN, 0.0
     for _ in range(400):
         # The generator's own step (private: no IK target lands exactly here).
-        end, _, _ = system._moves.move_step(*np.split(rows[-1], 3), goal, system._limits, 0.0)
+        end, duration, plan = system._follow_plan(
+            tuple(np.split(rows[-1], 3)), goal, system._limits, plan, duration
+        )
+        plan = joint_trajectory._NO_PLAN if plan is None else plan
         rows.append(np.concatenate(end))
     log = np.array(rows)
     limit_ratios(log)
@@ -520,9 +525,9 @@ def test_short_move_from_rest_lands_where_ruckig_lands():
     for _ in range(200):
         q = rng.uniform([-3.0, -0.4, 0.1], [3.0, 3.0, 3.0])
         goal = q + rng.uniform(-1.0, 1.0, 3) * settle
-        (q_next, v_next, a_next), _, _ = generator._moves.move_step(
-            q, zeros, zeros, goal, generator._limits, 0.0
-        )
+        moves, limits = generator._moves, generator._limits
+        move, _ = moves.plan(q, zeros, zeros, goal, limits, 0.0)
+        q_next, v_next, a_next = moves.step_along(move, goal, 0, limits)
         np.testing.assert_array_equal(q_next, goal)
         assert not v_next.any() and not a_next.any()
     # Through the update itself: at rest, a target whose joint solution is
@@ -535,3 +540,113 @@ def test_short_move_from_rest_lands_where_ruckig_lands():
     np.testing.assert_array_equal(run.q, solution)
     np.testing.assert_allclose(run.q, goal, atol=1e-12)
     assert not run.v.any() and not run.a.any()
+
+
+# ------------------------------------------------------- the goal's drift
+
+
+def turning(yaw_rate, t):
+    """X_WS_TILTED turned about W's z by yaw_rate · t."""
+    return RigidTransform(RollPitchYaw(0.05, -0.03, 0.2 + yaw_rate * t), [0.2, -0.1, 0.05])
+
+
+def drift_run(yaw_rate, seconds, config=CONFIG):
+    """At rest on a target fixed in W, then the satellite turns at
+    ``yaw_rate`` for ``seconds``: the run, and the goal of every period."""
+    p_WT = p_WT_for([1.1, 0.6, 1.4])
+    run = Run(p_WT, config=config).settle()
+    goals = []
+    for k in range(1, int(round(seconds / PERIOD)) + 1):
+        X_WS = turning(yaw_rate, k * PERIOD)
+        run.set(X_WS=X_WS)
+        run.step(1)
+        goals.append(expected_goal(target_in_arm_frame(X_WS, p_WT), run.q[0]))
+    return run, np.array(goals), p_WT
+
+
+def test_a_drifting_goal_is_followed_smoothly():
+    """The satellite turning at 1 mrad/s moves the goal every period (as its
+    reaction to the arm does with dynamic correction). The reference follows
+    through the low-pass: no correction pulse in every period (a plan towards
+    each new goal put ~0.2 a_max into each), no lag but the hold of the
+    goal over a period, and exact rest on the goal once the satellite
+    stops."""
+    run, goals, p_WT = drift_run(1e-3, 30.0)
+    log = run.log[-len(goals) :]
+    limit_ratios(run.log)
+    rate = np.diff(goals, axis=0)[-1] / PERIOD
+    assert np.max(np.abs(rate)) > 5e-4  # the goal really drifts
+    steady = log[-80:]  # the last 10 s, 20 s (60 / ω) after the drift began
+    # The goal's own acceleration (the turn is not a straight line in joint
+    # space) and nothing more; its change over a period, smooth.
+    goal_acceleration = np.diff(goals[-3:], 2, axis=0)[0] / PERIOD**2
+    np.testing.assert_allclose(steady[-1, 6:9], goal_acceleration, rtol=0, atol=1e-6)
+    assert np.max(np.abs(np.diff(steady[:, 6:9], axis=0)) / PERIOD / J_MAX) < 1e-3
+    np.testing.assert_allclose(steady[-1, 3:6], rate, rtol=1e-2, atol=1e-7)
+    # No lag (in time, on the joint that moves most) beyond the goal's hold
+    # over the period that the reference's state runs ahead of.
+    joint = np.argmax(np.abs(rate))
+    assert abs((goals[-1, joint] - run.q[joint]) / rate[joint]) < PERIOD
+    # The satellite stops: the arm comes to rest exactly on the goal.
+    run.settle()
+    final = expected_goal(target_in_arm_frame(turning(1e-3, 30.0), p_WT), run.q[0])
+    np.testing.assert_allclose(run.q, final, rtol=0, atol=1e-9)
+    limit_ratios(run.log)
+
+
+def test_without_dynamic_correction_a_turning_satellite_does_not_move_the_arm():
+    config = dataclasses.replace(CONFIG, dynamic_correction=False)
+    run, _, _ = drift_run(1e-3, 5.0, config)
+    np.testing.assert_array_equal(run.log[-40:, 0:3], np.tile(run.q, (40, 1)))
+    assert not run.v.any() and not run.a.any()
+
+
+def test_a_fast_drift_is_replanned_without_a_jump():
+    """A satellite turning at 50 mrad/s drags the goal beyond the low-pass's
+    reach (0.5 mrad, the limits): ruckig's move takes over the whole
+    reference, continuously, and the limits hold throughout."""
+    run, goals, p_WT = drift_run(0.05, 8.0)
+    ratios = limit_ratios(run.log)  # includes: no step in q, v
+    assert ratios["v"] > 0.2  # the move really chases the goal
+    run.settle()
+    final = expected_goal(target_in_arm_frame(turning(0.05, 8.0), p_WT), run.q[0])
+    np.testing.assert_allclose(run.q, final, rtol=0, atol=1e-9)
+
+
+def test_a_move_keeps_its_plan_while_its_goal_drifts_a_little():
+    """During a move, a drift of the goal below 0.5 mrad does not replan it:
+    the reference is ruckig's one plan from rest to the first period's goal,
+    sampled every period (a plan towards each new goal put a correction
+    pulse into every period). A larger drift replans towards the goal of
+    the moment, without a jump, and the arm ends at rest on the last goal."""
+    rate = 1e-4
+    p_WT = p_WT_for([1.1, 0.6, 1.4])
+    q0 = (0.3, 0.2, 0.5)
+    run = Run(p_WT, turning(rate, PERIOD), q0=q0)
+    run.step(1)
+    goal0 = expected_goal(target_in_arm_frame(turning(rate, PERIOD), p_WT), q0[0])
+    inp = InputParameter(3)
+    inp.current_position, inp.target_position = q0, goal0
+    inp.max_velocity, inp.max_acceleration, inp.max_jerk = V_MAX, A_MAX, J_MAX
+    plan = Trajectory(3)
+    Ruckig(3).calculate(inp, plan)
+    held = 0
+    for k in range(2, int(plan.duration / PERIOD)):
+        X_WS = turning(rate, k * PERIOD)
+        run.set(X_WS=X_WS)
+        run.step(1)
+        goal = expected_goal(target_in_arm_frame(X_WS, p_WT), q0[0])
+        planned = np.concatenate(plan.at_time(k * PERIOD))
+        if np.max(np.abs(goal - goal0)) > 5e-4:
+            # Replanned: the state continues, the plan heads elsewhere.
+            assert np.max(np.abs(run.log[-1, :9] - planned)) > 1e-9
+            break
+        np.testing.assert_allclose(run.log[-1, :9], planned, rtol=0, atol=1e-12)
+        held += 1
+    else:
+        raise AssertionError("the goal never drifted beyond 0.5 mrad")
+    assert held * PERIOD > 4.0  # the plan really was followed (5.5 s of 11.3)
+    run.settle()
+    final = expected_goal(target_in_arm_frame(X_WS, p_WT), q0[0])
+    np.testing.assert_allclose(run.q, final, rtol=0, atol=1e-9)
+    limit_ratios(run.log)
