@@ -4,8 +4,10 @@ progress bar, a clean stop on SIGINT/SIGTERM, the run folder, and the
 verdict and criteria lines they print."""
 
 import functools
+import os
 import signal
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -72,6 +74,14 @@ class Interruption:
     run polls :meth:`reason` after every simulated second, stops there and
     still writes its files. A second one raises KeyboardInterrupt, to stop
     at once. The handlers that were there before are restored at the end.
+
+    Python runs a handler wherever the main thread is, also inside a
+    finaliser or a weakref callback (matplotlib's transforms have them),
+    where an exception cannot propagate: Python prints it with its
+    traceback and drops it, and the second signal would be lost. While the
+    ``with`` lasts, ``sys.unraisablehook`` catches such a KeyboardInterrupt
+    and sends the signal again from a helper thread, so that it is raised
+    in the code that runs next.
     """
 
     SIGNALS = (signal.SIGINT, signal.SIGTERM)
@@ -79,20 +89,47 @@ class Interruption:
     def __init__(self):
         self.signum: int | None = None
         self._previous = {}
+        self._in_hook = False
+        self._resent: threading.Timer | None = None
 
     def __enter__(self) -> "Interruption":
         for signum in self.SIGNALS:
             self._previous[signum] = signal.signal(signum, self._record)
+        self._previous_hook = sys.unraisablehook
+        sys.unraisablehook = self._unraisable
         return self
 
     def __exit__(self, *exc_info) -> None:
         for signum, handler in self._previous.items():
             signal.signal(signum, handler)
+        sys.unraisablehook = self._previous_hook
+        if self._resent is not None:
+            self._resent.cancel()  # the command ends anyway: not after it
+
+    def _unraisable(self, unraisable) -> None:
+        self._in_hook = True
+        try:
+            if isinstance(unraisable.exc_value, KeyboardInterrupt) and self.signum is not None:
+                self._resend()
+            else:
+                self._previous_hook(unraisable)
+        finally:
+            self._in_hook = False
+
+    def _resend(self) -> None:
+        """The signal again in 10 ms, from a helper thread: by then the
+        finaliser (and this hook) will have returned."""
+        self._resent = threading.Timer(0.01, os.kill, args=(os.getpid(), self.signum))
+        self._resent.daemon = True
+        self._resent.start()
 
     def _record(self, signum, frame) -> None:
-        if self.signum is not None:
+        if self.signum is None:
+            self.signum = signum
+        elif self._in_hook:
+            self._resend()  # raised in the hook, it would be dropped too
+        else:
             raise KeyboardInterrupt
-        self.signum = signum
 
     def reason(self) -> str:
         """The signal's name ("SIGINT"), or "" while none came."""

@@ -7,11 +7,13 @@ import signal
 import subprocess
 import sys
 import time
+import weakref
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+from saros_drake.cli_common import Interruption
 from saros_drake.outputs.protocol import protocol_markdown
 from saros_drake.scenarios import ABORTED, execute_scenario, resolve_scenario
 
@@ -104,9 +106,12 @@ def _assert_interrupted(code, stdout, stderr, out: Path, name: str) -> float:
     reached = float(reached)
     assert 0.0 < reached < DURATION and float(simulated) == reached
     # The true real-time factor: of what was simulated, not of 320 s (the
-    # wall time is printed to 0.01 s, the factor to 3 digits).
+    # wall time is printed to 0.01 s, the factor to 3 digits, and each
+    # rounding goes either way: 82 s in 0.4255 s prints as 0.43 s and 193,
+    # above 82 / 0.425).
     wall = float(wall)
-    assert reached / (wall + 0.005) * 0.99 <= float(factor) <= reached / max(wall - 0.005, 1e-3)
+    low, high = reached / (wall + 0.005), reached / max(wall - 0.005, 1e-3)
+    assert low * 0.99 <= float(factor) <= high * 1.01
     assert f"interrupted ({name})" in protocol and "[x] FATAL" in protocol
     assert "| not evaluated |" in protocol and "**FAIL**" not in protocol
     # The log goes up to where the run stopped.
@@ -190,3 +195,30 @@ def test_a_run_its_drive_aborts_is_aborted_and_judged_as_far_as_it_got():
     assert (status, float(reached), float(duration)) == ("ABORTED", 25.0, DURATION)
     assert float(factor) == pytest.approx(25.0 / result.wall_time, rel=0.01)
     assert "SEVERE" not in protocol.split("**Error Classification:**")[0]
+
+
+def test_a_second_signal_in_a_finaliser_still_stops_at_once(capsys):
+    """Python runs a signal handler wherever the main thread is. In a weakref
+    callback (matplotlib's transforms have them; a second Ctrl-C while a run
+    wrote its figures landed there) the handler's KeyboardInterrupt cannot
+    propagate: Python printed it with a traceback and dropped it. It is
+    raised in the code that runs next instead, and nothing is printed."""
+
+    class Thing:
+        pass
+
+    def callback(_):
+        signal.raise_signal(signal.SIGINT)  # the second signal, in here
+
+    with pytest.raises(KeyboardInterrupt), Interruption() as interruption:
+        signal.raise_signal(signal.SIGINT)  # the first: only recorded
+        assert interruption.reason() == "SIGINT"
+        thing = Thing()
+        reference = weakref.ref(thing, callback)
+        del thing  # the callback runs here
+        deadline = time.monotonic() + 2.0
+        while time.monotonic() < deadline:
+            time.sleep(0.01)
+    assert reference() is None
+    assert "Traceback" not in capsys.readouterr().err
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler

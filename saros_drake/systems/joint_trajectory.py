@@ -488,7 +488,13 @@ class JointTrajectoryGenerator(LeafSystem):
             if was_enabled and self._dynamic_correction:
                 offset = [g - h for g, h in zip(goal_floats, move_goal.tolist(), strict=True)]
                 if not (any(move[3:].tolist())):
-                    drift = offset  # the move rests: the low-pass follows the drift
+                    # The move rests: the low-pass follows the drift, unless
+                    # it is idle and the drift shorter than a move from rest
+                    # that lands within the period (below).
+                    if correction.any() or any(
+                        abs(u) > d for u, d in zip(offset, self._settle_floats, strict=True)
+                    ):
+                        drift = offset
                 elif max(map(abs, offset)) <= _HOLD_DISTANCE:
                     held = True  # the move keeps its goal; the drift waits for its end
         correction_end = None
