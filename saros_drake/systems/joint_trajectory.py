@@ -74,6 +74,12 @@ _NO_PLAN = np.array([0.0] * 3 * NUM_JOINTS + [-1.0, 0.0])
 _NO_PLAN.flags.writeable = False
 
 
+def _at_rest(state) -> bool:
+    """Whether a kinematic state (q, v, a) is exactly at rest (Python's any
+    on a list: cheaper than numpy's on three numbers)."""
+    return not (any(state[1].tolist()) or any(state[2].tolist()))
+
+
 def _limit_vector(config: JointTrajectoryConfig, name: str, *, positive: bool) -> np.ndarray:
     where = f"JointTrajectoryConfig.{name}"
     array = as_finite_vector(getattr(config, name), where, NUM_JOINTS).copy()
@@ -472,6 +478,7 @@ class JointTrajectoryGenerator(LeafSystem):
         move_state = (move[:3], move[3:6], move[6:])
         move_goal = group(move_goal_index)
         correction = group(correction_index)
+        correcting = bool(correction.any())  # the low-pass holds an offset
         plan = group(plan_index)
         plan_state = None  # the move's plan after this period (None: none)
         scale = previous_scale = group(scale_index)[0]
@@ -487,11 +494,11 @@ class JointTrajectoryGenerator(LeafSystem):
                 groups.append((reachable_index, [reachable]))
             if was_enabled and self._dynamic_correction:
                 offset = [g - h for g, h in zip(goal_floats, move_goal.tolist(), strict=True)]
-                if not (any(move[3:].tolist())):
+                if _at_rest(move_state):
                     # The move rests: the low-pass follows the drift, unless
                     # it is idle and the drift shorter than a move from rest
                     # that lands within the period (below).
-                    if correction.any() or any(
+                    if correcting or any(
                         abs(u) > d for u, d in zip(offset, self._settle_floats, strict=True)
                     ):
                         drift = offset
@@ -503,18 +510,18 @@ class JointTrajectoryGenerator(LeafSystem):
             drift_end = self._drift.output(correction_end)
             if not self._drift_fits(self._drift.output(correction), drift_end, drift):
                 drift = correction_end = None
-        if correction_end is None and not held and (correction.any() or goal is not None):
+        if correction_end is None and not held and (correcting or goal is not None):
             # The move takes over the whole reference (and, enabled, the new
             # goal): at a rising edge, without dynamic correction, while
             # disabled, during a move whose goal drifted beyond
             # _HOLD_DISTANCE, or when the low-pass would break a limit.
-            if correction.any() or (goal is not None and goal_floats != tuple(move_goal.tolist())):
+            if correcting or (goal is not None and goal_floats != tuple(move_goal.tolist())):
                 plan = _NO_PLAN  # a new state or goal: the move is planned anew
             move_state, correction = start, None
             if goal is not None:
                 move_goal = goal
         move_q, move_v, move_a = move_state
-        move_at_rest = not (any(move_v.tolist()) or any(move_a.tolist()))
+        move_at_rest = _at_rest(move_state)
         if correction_end is not None and move_at_rest and self._settled(drift_end, drift):
             # The move is done and the low-pass has caught up with the
             # drift: the goal itself, exactly at rest (the remainder is
@@ -548,7 +555,8 @@ class JointTrajectoryGenerator(LeafSystem):
                     groups.append((replans_index, [group(replans_index)[0] + 1.0]))
         elif not move_at_rest:
             move_end, duration = self._moves.brake_step(move_q, move_v, move_a, limits)
-        if not (any(move_end[1].tolist()) or any(move_end[2].tolist())):
+        move_end_at_rest = _at_rest(move_end)
+        if move_end_at_rest:
             scale = 1.0  # the move ends at rest: the next one is planned anew
         if scale != previous_scale:
             groups.append((scale_index, [scale]))
@@ -556,11 +564,11 @@ class JointTrajectoryGenerator(LeafSystem):
             groups.append((duration_index, [duration]))
         if correction_end is None:
             end = move_end
-            if correction is None or correction.any():
+            if correction is None or correcting:
                 groups.append((correction_index, _NO_CORRECTION))
         else:
             n = NUM_JOINTS
-            if not (any(move_end[1].tolist()) or any(move_end[2].tolist())):
+            if move_end_at_rest:
                 # The move rests on its goal: the low-pass's offset moves
                 # into the move's goal (and the move with it), as far as the
                 # joint limits let that goal go. The filter is linear and
@@ -680,7 +688,7 @@ class JointTrajectoryGenerator(LeafSystem):
             end, duration = moves.brake_step(*move_state, limits)
             return end, duration, None
         duration = move.duration - elapsed * period
-        if not (end[1].any() or end[2].any()):
+        if _at_rest(end):
             return end, duration, None  # arrived: no plan left
         return end, duration, np.array([*origin[0], *origin[1], *origin[2], elapsed, relaxed])
 
