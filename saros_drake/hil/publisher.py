@@ -8,13 +8,14 @@ import numpy as np
 from pydrake.common.eigen_geometry import Quaternion
 from pydrake.common.value import AbstractValue
 from pydrake.math import RigidTransform, RotationMatrix
-from pydrake.systems.framework import BasicVector, LeafSystem, ValueProducer
+from pydrake.systems.framework import BasicVector, ValueProducer
 
 from saros_drake.config import HilConfig
 from saros_drake.hil.quaternion import rotation_angle, slerp
 from saros_drake.hil.sockets import UdpSender
 from saros_drake.hil.wire import ChaserState, Status, pack
 from saros_drake.kinematics import attitude_angles_unchecked, rotation_from_attitude_angles
+from saros_drake.systems.leaf import DiscreteLeafSystem
 
 
 @dataclass
@@ -37,7 +38,7 @@ _STATE_SIZE = 16
 COUNT_NAMES = ("position", "speed", "acceleration", "non_finite")
 
 
-class EposPublisher(LeafSystem):
+class EposPublisher(DiscreteLeafSystem):
     """Sends the chaser state to EPOS, inside the facility's envelope.
 
     Every cycle (1/``rate`` s of simulated time) a discrete update maps the

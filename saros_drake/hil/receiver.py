@@ -53,7 +53,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from pydrake.common.value import AbstractValue
-from pydrake.systems.framework import LeafSystem
 
 from saros_drake.config import HilConfig
 from saros_drake.hil import sequence as sequence_window
@@ -69,6 +68,7 @@ from saros_drake.hil.wire import (
     unpack,
 )
 from saros_drake.kinematics import rotation_from_attitude_angles
+from saros_drake.systems.leaf import DiscreteLeafSystem
 
 #: Every way a datagram is rejected, in the order of the ``rejections``
 #: output: the sender, the signature, the wire format's own kinds, then the
@@ -372,7 +372,7 @@ class AlertPrinter:
         self.printed = len(alerts)
 
 
-class EposReceiver(LeafSystem):
+class EposReceiver(DiscreteLeafSystem):
     """Takes target states from the facility, keeps the newest valid one.
 
     Every cycle (1/``rate`` s of simulated time) an unrestricted update

@@ -1,12 +1,13 @@
 """The safety reaction when the facility's data goes stale."""
 
 import numpy as np
-from pydrake.systems.framework import BasicVector, LeafSystem
+from pydrake.systems.framework import BasicVector
 
 from saros_drake.hil.wire import Status
+from saros_drake.systems.leaf import DiscreteLeafSystem
 
 
-class SafetySupervisor(LeafSystem):
+class SafetySupervisor(DiscreteLeafSystem):
     """Between the commands and the SAROS diagram: holds when data is stale.
 
     While ``stale`` is set: the robot is switched off (the trajectory

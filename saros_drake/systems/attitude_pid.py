@@ -29,10 +29,11 @@ from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.math import SpatialForce
 from pydrake.multibody.plant import ExternallyAppliedSpatialForce
 from pydrake.multibody.tree import BodyIndex
-from pydrake.systems.framework import LeafSystem, ValueProducer
+from pydrake.systems.framework import ValueProducer
 
 from saros_drake.config import AttitudeControlConfig
 from saros_drake.kinematics import rotation_from_attitude_angles
+from saros_drake.systems.leaf import DiscreteLeafSystem
 
 # Shared read-only values the callbacks write (copied into the state).
 _ZEROS = np.zeros(3)
@@ -52,7 +53,7 @@ def rotation_vector(R_AB: RotationMatrix) -> np.ndarray:
     return angle_axis.angle() * angle_axis.axis()
 
 
-class AttitudePid(LeafSystem):
+class AttitudePid(DiscreteLeafSystem):
     """The attitude PID of the satellite, sampled every ``config.period``.
 
     Input ports:

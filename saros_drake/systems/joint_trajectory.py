@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.math import RigidTransform
-from pydrake.systems.framework import LeafSystem, ValueProducer
+from pydrake.systems.framework import ValueProducer
 from ruckig import ControlInterface
 
 from saros_drake.arm_dynamics import ArmDynamics
@@ -29,6 +29,7 @@ from saros_drake.kinematics import (
     target_in_arm_frame_unchecked,
 )
 from saros_drake.systems import goal_drift, joint_reference
+from saros_drake.systems.leaf import DiscreteLeafSystem
 from saros_drake.systems.ruckig_moves import Limits, RuckigMoves
 
 #: Joints of the TRR arm.
@@ -100,7 +101,7 @@ class _Plan:
     compensation_S: np.ndarray
 
 
-class JointTrajectoryGenerator(LeafSystem):
+class JointTrajectoryGenerator(DiscreteLeafSystem):
     """Desired joint states that move the end effector to a target point.
 
     Every ``config.period`` (offset 0), when enabled: p_AT =

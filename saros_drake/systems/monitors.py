@@ -7,7 +7,6 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import SpatialInertia
 from pydrake.systems.framework import (
     BasicVector,
-    LeafSystem,
     NumericParameterIndex,
     ValueProducer,
 )
@@ -15,6 +14,7 @@ from pydrake.systems.framework import (
 from saros_drake.kinematics import attitude_angles_unchecked
 from saros_drake.model import ChaserHandles
 from saros_drake.signals import SIGNALS
+from saros_drake.systems.leaf import DiscreteLeafSystem
 
 #: What the controllers sample every period: name -> size (the registry's).
 SATELLITE_SIGNALS = {
@@ -35,7 +35,7 @@ MONITOR_DERIVED_SIGNALS = {
 }
 
 
-class ChaserMonitor(LeafSystem):
+class ChaserMonitor(DiscreteLeafSystem):
     """Derives the chaser's monitored signals from the plant's output ports.
 
     Input ports:
