@@ -27,6 +27,14 @@ class DiscreteLeafSystem(LeafSystem):
     """A Python LeafSystem that declares no continuous state (its state, if
     any, is discrete or abstract)."""
 
+    def DeclareContinuousState(self, *args, **kwargs):
+        # The override below writes no derivatives: a continuous state here
+        # would silently stand still under nanobind and move under pybind11.
+        raise TypeError(
+            f"{type(self).__name__} is a DiscreteLeafSystem: it cannot declare "
+            "continuous state (derive from LeafSystem for that)"
+        )
+
     if not hasattr(LeafSystem, "DoCalcTimeDerivatives"):
 
         def DoCalcTimeDerivatives(self, context, derivatives):

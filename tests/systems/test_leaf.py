@@ -7,6 +7,7 @@ import inspect
 import pkgutil
 
 import numpy as np
+import pytest
 from pydrake.systems.framework import LeafSystem
 
 import saros_drake
@@ -69,3 +70,13 @@ def test_a_scenario_diagrams_derivatives_are_the_plants_and_the_servos_alone():
     np.testing.assert_array_equal(
         derivatives.CopyToVector()[:plant_size], plant_derivatives.CopyToVector()
     )
+
+
+def test_a_discrete_leaf_system_refuses_continuous_state():
+    class Integrating(DiscreteLeafSystem):
+        def __init__(self):
+            super().__init__()
+            self.DeclareContinuousState(1)
+
+    with pytest.raises(TypeError, match="Integrating is a DiscreteLeafSystem"):
+        Integrating()
