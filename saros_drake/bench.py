@@ -56,7 +56,11 @@ def _timed_callbacks():
 
 
 def bench_scenarios(
-    names: list[str] | None = None, *, profile: bool = True, repeats: int = 3
+    names: list[str] | None = None,
+    *,
+    profile: bool = True,
+    repeats: int = 3,
+    yardstick: bool = False,
 ) -> list[dict]:
     """Runs each scenario (batch, no visualization) and prints its speed.
 
@@ -68,15 +72,31 @@ def bench_scenarios(
     run), speed (simulated s per wall s), com_drift (m), and with ``profile``
     the share of wall time of each Python system and of the rest (plant,
     integrator, Drake's C++ systems) in one more, instrumented run.
+
+    With ``yardstick``, each diagram run is followed by a run of the same
+    scenario as the plain loop of :mod:`saros_drake.yardstick` (pinocchio,
+    scipy's RK23, the same controllers), so that both see the same minutes
+    of this machine; the row then also holds loop_wall (s, the fastest),
+    loop_speed, loop_steps and loop_evaluations.
     """
     if isinstance(repeats, bool) or not isinstance(repeats, int) or repeats < 1:
         raise ValueError(f"repeats must be a whole number >= 1, got {repeats!r}")
+    if yardstick:
+        from saros_drake import yardstick as loop
+
+        missing = loop.available()
+        if missing:
+            raise ValueError(f"--yardstick: {missing}")
     rows = []
     names = names or list_scenarios()
     print(f"{'scenario':<12} {'simulated':>10} {'wall':>8} {'speed':>8}  CoM drift")
     for name in names:
         config = resolve_scenario(name)
-        results = [run_scenario(config) for _ in range(repeats)]
+        results, loops = [], []
+        for _ in range(repeats):
+            results.append(run_scenario(config))
+            if yardstick:
+                loops.append(loop.run_loop(config))
         result = min(results, key=lambda run: run.wall_time)
         com = result.log["ensemble_com_W"]
         drift = float(((com - com[0]) ** 2).sum(axis=1).max() ** 0.5)
@@ -91,6 +111,20 @@ def bench_scenarios(
             f"{name:<12} {row['simulated']:9g}s {row['wall']:7.3f}s {row['speed']:7.0f}x  "
             f"{drift:.1e} m"
         )
+        if loops:
+            fastest = min(loops, key=lambda run: run.wall_time)
+            row.update(
+                loop_wall=fastest.wall_time,
+                loop_speed=fastest.speed,
+                loop_steps=fastest.steps,
+                loop_evaluations=fastest.evaluations,
+            )
+            print(
+                f"{'  loop':<12} {fastest.simulated:9g}s {fastest.wall_time:7.3f}s "
+                f"{fastest.speed:7.0f}x  pinocchio + scipy RK23, the same controllers "
+                f"({fastest.steps} steps, {fastest.evaluations} evaluations); the diagram "
+                f"runs {fastest.wall_time / row['wall']:.2f}x its speed"
+            )
         if profile:
             with _timed_callbacks() as totals:
                 timed = run_scenario(config)

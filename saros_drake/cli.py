@@ -404,6 +404,13 @@ def _add_bench(commands) -> None:
         "--no-profile", action="store_true", help="skip the per-system time breakdown"
     )
     bench.add_argument(
+        "--yardstick",
+        action="store_true",
+        help="also run each scenario as a plain loop without a Drake diagram (pinocchio's "
+        "ABA, scipy's RK23 at 1e-6, the same controllers), interleaved with the diagram's "
+        "runs; needs the 'yardstick' extra",
+    )
+    bench.add_argument(
         "--prediction",
         action="store_true",
         help="with 'hil': the target predictor's acceptance, two runs of 21 s against "
@@ -439,6 +446,12 @@ def _bench(args) -> int:
             file=sys.stderr,
         )
         return EXIT_BAD_INPUT
+    if args.yardstick and args.scenarios in (["hil"], ["study"]):
+        print(
+            f"saros bench: error: --yardstick: only with scenarios, got {args.scenarios[0]!r}",
+            file=sys.stderr,
+        )
+        return EXIT_BAD_INPUT
     if args.scenarios == ["hil"] and args.prediction:
         from saros_drake.hil.prediction import bench_prediction
 
@@ -465,7 +478,12 @@ def _bench(args) -> int:
         bench_hil(args.duration)
         return EXIT_OK
     try:
-        bench_scenarios(args.scenarios or None, profile=not args.no_profile, repeats=args.repeats)
+        bench_scenarios(
+            args.scenarios or None,
+            profile=not args.no_profile,
+            repeats=args.repeats,
+            yardstick=args.yardstick,
+        )
     except (ConfigError, ValueError) as error:
         print(f"saros bench: error: {error}", file=sys.stderr)
         return EXIT_BAD_INPUT
