@@ -42,6 +42,7 @@ from pydrake.systems.framework import DiagramBuilder
 
 from saros_drake.config import SarosConfig, validate_config
 from saros_drake.diagram import _joint_trajectory, add_chaser_and_target, set_initial_state
+from saros_drake.kinematics import instance_of, positive_number
 from saros_drake.systems import joint_reference
 from saros_drake.systems.attitude_pid import AttitudePid
 from saros_drake.systems.sequencer import ScenarioSequencer
@@ -142,10 +143,19 @@ def _quaternion_rate(x, y, z, w, wx, wy, wz):
 
 
 def run_loop(config: SarosConfig, tolerance: float = TOLERANCE) -> LoopRun:
-    """Runs ``config`` (a resolved scenario) as the plain loop."""
+    """Runs ``config`` (a resolved scenario) as the plain loop, RK23 at
+    rtol = atol = ``tolerance``.
+
+    Raises:
+        TypeError: ``config`` is not a SarosConfig.
+        ValueError: ``tolerance`` is not a finite number > 0; the scenario's
+            two controller periods differ, or its duration is not a whole
+            number of them (the loop restarts RK23 at every sample).
+    """
     from scipy.integrate import RK23
 
-    config = validate_config(copy.deepcopy(config))
+    config = validate_config(copy.deepcopy(instance_of(config, SarosConfig, "config")))
+    tolerance = positive_number(tolerance, "tolerance")
     if config.attitude_control.period != config.joint_trajectory.period:
         raise ValueError(
             "the yardstick loop needs one controller period: attitude_control.period = "

@@ -124,3 +124,21 @@ def test_loop_refuses_two_controller_periods():
     config.attitude_control.period = 0.25
     with pytest.raises(ValueError, match="attitude_control.period = 0.25"):
         run_loop(config)
+
+
+@pytest.mark.parametrize(
+    "tolerance, message",
+    [
+        (-1.0, "tolerance must be positive, got -1.0"),
+        (float("nan"), "tolerance must be finite, got nan"),
+        ("1e-6", "tolerance must be a number, got '1e-6'"),
+    ],
+)
+def test_loop_refuses_a_bad_tolerance_before_it_runs(tolerance, message):
+    with pytest.raises((TypeError, ValueError), match=f"^{message}$".replace(".", r"\.")):
+        run_loop(resolve_scenario("test1"), tolerance=tolerance)
+
+
+def test_loop_refuses_what_is_not_a_config():
+    with pytest.raises(TypeError, match="^config must be a SarosConfig, got 'test1'$"):
+        run_loop("test1")
