@@ -244,7 +244,7 @@ def add_saros(
     attitude_pid = builder.AddNamedSystem(
         "attitude_pid", AttitudePid(config.attitude_control, chaser.satellite.index())
     )
-    joint_trajectory = builder.AddNamedSystem("joint_trajectory", _joint_trajectory(config))
+    joint_trajectory = builder.AddNamedSystem("joint_trajectory", make_joint_trajectory(config))
     monitor = builder.AddNamedSystem("monitor", ChaserMonitor(plant, chaser))
     target_fanout = builder.AddNamedSystem("target_position_W", PassThrough(3))
     control_fanout = builder.AddNamedSystem("satellite_control_enable", PassThrough(1))
@@ -333,9 +333,11 @@ def add_saros(
     )
 
 
-def _joint_trajectory(config: SarosConfig) -> JointTrajectoryGenerator:
-    """The ruckig generator, with the arm's model when a feed-forward (the
-    servo's or the cooperative attitude compensation) needs it."""
+def make_joint_trajectory(config: SarosConfig) -> JointTrajectoryGenerator:
+    """The ruckig generator of a validated ``config`` as :func:`add_saros`
+    builds it (the yardstick loop too), with the arm's model when a
+    feed-forward (the servo's or the cooperative attitude compensation)
+    needs it."""
     attitude = config.attitude_control
     feedforward = config.joint_servo.feedforward or attitude.cooperative
     return JointTrajectoryGenerator(

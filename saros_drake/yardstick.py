@@ -22,8 +22,9 @@ computes none of the diagram's physics checks (momentum, CoM drift, torque
 consistency), so it does less per sample than ``saros run``.
 
 Only the loop's time is measured: from the initial state to the scenario's
-end, as ``saros run`` times its ``AdvanceTo`` calls; building the model and
-the controllers is not counted in either.
+end. ``saros run``'s wall time runs from ``Initialize`` to the assembled log,
+its physics checks included (≈ 4 % of Simulation 5's); building the model
+and the controllers is counted in neither.
 
 The loop needs pinocchio (``pin``) and scipy, which the package itself does
 not: they come with the ``yardstick`` extra (and the ``test`` extra).
@@ -41,7 +42,7 @@ from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.systems.framework import DiagramBuilder
 
 from saros_drake.config import SarosConfig, validate_config
-from saros_drake.diagram import _joint_trajectory, add_chaser_and_target, set_initial_state
+from saros_drake.diagram import add_chaser_and_target, make_joint_trajectory, set_initial_state
 from saros_drake.kinematics import instance_of, positive_number
 from saros_drake.systems import joint_reference
 from saros_drake.systems.attitude_pid import AttitudePid
@@ -53,7 +54,7 @@ _NUM_JOINTS = 3
 
 
 def available() -> str:
-    """ "" when the loop can run here, else why not (one line)."""
+    """Why the loop cannot run here (one line), or "" when it can."""
     missing = []
     for module, package in (("pinocchio", "pin"), ("scipy", "scipy")):
         try:
@@ -177,7 +178,7 @@ def run_loop(config: SarosConfig, tolerance: float = TOLERANCE) -> LoopRun:
     arm = _Chaser(plant, chaser)
 
     pid = AttitudePid(config.attitude_control, chaser.satellite.index())
-    generator = _joint_trajectory(config)
+    generator = make_joint_trajectory(config)
     sequencer = ScenarioSequencer(
         config.scenario.events,
         initial_attitude_command=config.initial_state.attitude,
@@ -198,32 +199,39 @@ def run_loop(config: SarosConfig, tolerance: float = TOLERANCE) -> LoopRun:
     zeros = np.zeros(3)
     X_WS_held = RigidTransform()
 
-    def held(system, context, name, value):
-        """The port's fixed value, written in place at every sample (a new
-        FixValue costs several times as much)."""
-        return system.GetInputPort(name).FixValue(context, value).GetMutableData()
+    def held_inputs(system, context, values):
+        """The ports' fixed values, written in place at every sample (a new
+        FixValue costs several times as much): the abstract X_WS's, then the
+        vectors'."""
+        fixed = [
+            system.GetInputPort(name).FixValue(context, value).GetMutableData()
+            for name, value in values
+        ]
+        return fixed[0], [data.get_mutable_value() for data in fixed[1:]]
 
-    pid_X_WS = held(pid, pid_context, "X_WS", X_WS_held)
-    pid_vectors = [
-        held(pid, pid_context, name, value).get_mutable_value()
-        for name, value in (
+    pid_X_WS, pid_vectors = held_inputs(
+        pid,
+        pid_context,
+        (
+            ("X_WS", X_WS_held),
             ("w_WS_S", zeros),
             ("attitude_command", zeros),
             ("enable", [0.0]),
             ("compensation_torque_S", zeros),
-        )
-    ]
-    generator_X_WS = held(generator, generator_context, "X_WS", X_WS_held)
-    generator_vectors = [
-        held(generator, generator_context, name, value).get_mutable_value()
-        for name, value in (
+        ),
+    )
+    generator_X_WS, generator_vectors = held_inputs(
+        generator,
+        generator_context,
+        (
+            ("X_WS", X_WS_held),
             ("target_position_W", zeros),
             ("w_WS_S", zeros),
             ("feedback_torque_W", zeros),
             ("enable", [0.0]),
             ("attitude_control_enable", [1.0]),
-        )
-    ]
+        ),
+    )
     feedback_torque_W = pid.GetOutputPort("feedback_torque_W").Eval
     torque_W_output = pid.GetOutputPort("torque_W").Eval
     compensation_S = generator.GetOutputPort("compensation_torque_S").Eval

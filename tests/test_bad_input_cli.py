@@ -138,6 +138,8 @@ CASES = [
     _case(["bench", "--", HUGE], "scenarios", "too long"),
     _case(["bench", "@DIR"], "@DIR"),
     _case(["bench", "--prediction", "test1"], "--prediction", "test1"),
+    _case(["bench", "hil", "--yardstick"], "--yardstick", "'hil'"),
+    _case(["bench", "study", "--yardstick"], "--yardstick", "'study'"),
     _case(["bench", "--bogus"], "--bogus"),
     # saros replay: the option comes first, so it is judged before RUN_DIR
     _case(["replay"], "RUN_DIR"),
