@@ -89,9 +89,14 @@ def bench_scenarios(
             raise ValueError(f"--yardstick: {missing}")
     rows = []
     names = names or list_scenarios()
+    # Every scenario resolved (and, with the yardstick, checked for the
+    # loop) before the first run: a bad one is refused before any runs.
+    configs = [resolve_scenario(name) for name in names]
+    if yardstick:
+        for config in configs:
+            loop.check(config)
     print(f"{'scenario':<12} {'simulated':>10} {'wall':>8} {'speed':>8}  CoM drift")
-    for name in names:
-        config = resolve_scenario(name)
+    for name, config in zip(names, configs, strict=True):
         results, loops = [], []
         for _ in range(repeats):
             results.append(run_scenario(config))

@@ -143,28 +143,42 @@ def _quaternion_rate(x, y, z, w, wx, wy, wz):
     )
 
 
+def check(config: SarosConfig) -> SarosConfig:
+    """A validated copy of ``config`` if the loop can run it, else one
+    ValueError naming what it cannot (TypeError if it is not a SarosConfig):
+    the loop restarts RK23 at every sample, so both controllers must share
+    one period and the scenario must last a whole number of them."""
+    config = validate_config(copy.deepcopy(instance_of(config, SarosConfig, "config")))
+    period = config.joint_trajectory.period
+    if config.attitude_control.period != period:
+        raise ValueError(
+            "the yardstick loop needs one controller period: attitude_control.period = "
+            f"{config.attitude_control.period!r}, joint_trajectory.period = {period!r}"
+        )
+    duration = config.scenario.duration
+    if abs(round(duration / period) * period - duration) > 1e-9 * duration:
+        raise ValueError(
+            f"the yardstick loop needs scenario.duration = {duration!r} s to be a whole "
+            f"number of controller periods ({period!r} s)"
+        )
+    return config
+
+
 def run_loop(config: SarosConfig, tolerance: float = TOLERANCE) -> LoopRun:
     """Runs ``config`` (a resolved scenario) as the plain loop, RK23 at
     rtol = atol = ``tolerance``.
 
     Raises:
-        TypeError: ``config`` is not a SarosConfig.
-        ValueError: ``tolerance`` is not a finite number > 0; the scenario's
-            two controller periods differ, or its duration is not a whole
-            number of them (the loop restarts RK23 at every sample).
+        TypeError, ValueError: as :func:`check` says, or ``tolerance`` is
+            not a finite number > 0; before the loop runs.
     """
     from scipy.integrate import RK23
 
-    config = validate_config(copy.deepcopy(instance_of(config, SarosConfig, "config")))
+    config = check(config)
     tolerance = positive_number(tolerance, "tolerance")
-    if config.attitude_control.period != config.joint_trajectory.period:
-        raise ValueError(
-            "the yardstick loop needs one controller period: attitude_control.period = "
-            f"{config.attitude_control.period!r}, joint_trajectory.period = "
-            f"{config.joint_trajectory.period!r}"
-        )
     period = float(config.joint_trajectory.period)
     duration = float(config.scenario.duration)
+    samples = round(duration / period)
 
     # Set-up, not timed: the plant only for its parameters, the initial
     # state and the target's handle; the controllers as the diagram builds them.
@@ -256,12 +270,6 @@ def run_loop(config: SarosConfig, tolerance: float = TOLERANCE) -> LoopRun:
     y = np.concatenate(
         [p_WS, wxyz[1:], wxyz[:1], theta, R_SW @ x0[13:16], R_SW @ x0[10:13], x0[16:19], zeros]
     )
-    samples = round(duration / period)
-    if abs(samples * period - duration) > 1e-9 * duration:
-        raise ValueError(
-            f"the yardstick loop needs scenario.duration = {duration!r} s to be a whole "
-            f"number of controller periods ({period!r} s)"
-        )
     states = np.empty((samples + 1, 19))
     steps = evaluations = 0
     step_size = None

@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from saros_drake.scenarios import resolve_scenario, run_scenario
+from saros_drake.scenarios import SCENARIO_DIR, resolve_scenario, run_scenario
 from saros_drake.scenarios.runner import shortened
 
 pytest.importorskip("pinocchio")
@@ -97,6 +97,26 @@ def test_saros_bench_yardstick_prints_both_rows():
     )
     assert "pinocchio + scipy RK23, the same controllers" in lines[2]
     assert "the diagram runs" in lines[2]
+
+
+def test_saros_bench_yardstick_refuses_a_scenario_the_loop_cannot_run_before_any_run(tmp_path):
+    # Two controller periods: refused with one line before test1 (listed
+    # first, fine) or this one runs.
+    scenario = tmp_path / "two_periods.yaml"
+    text = (SCENARIO_DIR / "test1.yaml").read_text()
+    scenario.write_text(text + "attitude_control:\n  period: 0.25\n")
+    done = subprocess.run(
+        [str(SAROS), "bench", "test1", str(scenario), "--yardstick", "--no-profile"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert done.returncode == 2, done.stderr
+    assert done.stderr.strip() == (
+        "saros bench: error: the yardstick loop needs one controller period: "
+        "attitude_control.period = 0.25, joint_trajectory.period = 0.125"
+    )
+    assert done.stdout == ""
 
 
 @pytest.mark.parametrize("what", ["hil", "study"])
