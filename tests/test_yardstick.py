@@ -7,7 +7,9 @@ MultibodyPlant against pinocchio's ABA on a model read from the plant's
 parameters), the servo's reference (Drake's LinearSystem integrating the
 polynomials against their closed form), the servo, its torque limit and the
 attitude torque held in W. A wrong sign, inertia or frame in either breaks
-the agreement by orders of magnitude more than the bounds below.
+the agreement by orders of magnitude more than the bounds below (tried: the
+loop's last link 1 % heavier leaves 2e-4 rad on the joints and 2.2e-5 rad/s
+on w over the 10 s, 10⁴ times their bounds).
 """
 
 import copy
