@@ -117,19 +117,18 @@ class _Chaser:
             self._append(pin, model, parent, body, context)
         self.model, self.data = model, model.createData()
         self.aba = pin.aba
+        # R of a unit quaternion (x, y, z, w): pinocchio's, the cheapest
+        # at hand (≈ 2.1 µs, numpy on floats ≈ 3.2).
+        self.rotation = lambda xyzw: pin.Quaternion(xyzw).toRotationMatrix()
 
     @staticmethod
     def _append(pin, model, joint_id, body, context):
         M_BBo_B = body.CalcSpatialInertiaInBodyFrame(context)
-        mass = M_BBo_B.get_mass()
         p_BoBcm_B = M_BBo_B.get_com()
-        I_BBo_B = M_BBo_B.CalcRotationalInertia().CopyToFullMatrix3()
         # pinocchio's inertia is about the CoM.
-        I_BBcm_B = I_BBo_B - mass * (
-            np.dot(p_BoBcm_B, p_BoBcm_B) * np.eye(3) - np.outer(p_BoBcm_B, p_BoBcm_B)
-        )
+        I_BBcm_B = M_BBo_B.Shift(p_BoBcm_B).CalcRotationalInertia().CopyToFullMatrix3()
         model.appendBodyToJoint(
-            joint_id, pin.Inertia(mass, p_BoBcm_B, I_BBcm_B), pin.SE3.Identity()
+            joint_id, pin.Inertia(M_BBo_B.get_mass(), p_BoBcm_B, I_BBcm_B), pin.SE3.Identity()
         )
 
 
@@ -260,13 +259,13 @@ def run_loop(config: SarosConfig, tolerance: float = TOLERANCE) -> LoopRun:
     rows = joint_reference.POSITION_DEGREE + 1
     torque_rows = joint_reference.TORQUE_DEGREE + 1
     inverse_factorials = np.array([1.0 / math.factorial(i) for i in range(rows)])
-    model, data, aba = arm.model, arm.data, arm.aba
+    model, data, aba, rotation = arm.model, arm.data, arm.aba, arm.rotation
 
     # The loop's state: pinocchio's q = [p_WS; quaternion xyzw; θ] and
     # v = [v_S; w_S; θ̇] (the free flyer's velocities in S), then the servo's
     # integral of θ_d − θ.
     wxyz, p_WS, theta = x0[0:4], x0[4:7], x0[7:10]
-    R_SW = _rotation(*wxyz[1:], wxyz[0]).T
+    R_SW = rotation(np.append(wxyz[1:], wxyz[0])).T
     y = np.concatenate(
         [p_WS, wxyz[1:], wxyz[:1], theta, R_SW @ x0[13:16], R_SW @ x0[10:13], x0[16:19], zeros]
     )
@@ -280,7 +279,7 @@ def run_loop(config: SarosConfig, tolerance: float = TOLERANCE) -> LoopRun:
         # The quaternion back on the unit sphere at every sample.
         y[3:7] /= math.sqrt(y[3:7] @ y[3:7])
         x, yq, z, w = y[3:7].tolist()
-        R_WS = _rotation(x, yq, z, w)
+        R_WS = rotation(y[3:7])
         w_S = y[13:16].copy()
         states[k, :4] = (w, x, yq, z)
         states[k, 4:7] = y[0:3]
@@ -344,15 +343,13 @@ def run_loop(config: SarosConfig, tolerance: float = TOLERANCE) -> LoopRun:
                 + kd * (reference[n : 2 * n] - y[16:19])
                 + reference[2 * n :]
             )
-            x, yq, z, w = y[3:7].tolist()
-            R = _rotation(x, yq, z, w)
+            R = rotation(y[3:7])
             # The torque held in W, on the satellite as it turns.
             generalized[3:6] = R.T @ torque_W_held
             generalized[6:9] = np.minimum(np.maximum(joint_torque, -torque_limit), torque_limit)
-            wx, wy, wz = y[13:16].tolist()
             derivative = np.empty(22)
             derivative[0:3] = R @ y[10:13]
-            derivative[3:7] = _quaternion_rate(x, yq, z, w, wx, wy, wz)
+            derivative[3:7] = _quaternion_rate(*y[3:7].tolist(), *y[13:16].tolist())
             derivative[7:10] = y[16:19]
             derivative[10:19] = aba(model, data, y[0:10], y[10:19], generalized)
             derivative[19:22] = error
@@ -377,14 +374,3 @@ def run_loop(config: SarosConfig, tolerance: float = TOLERANCE) -> LoopRun:
         y = solver.y.copy()
     wall = time.perf_counter() - wall_start
     return LoopRun(duration, wall, steps, evaluations, np.arange(samples + 1) * period, states)
-
-
-def _rotation(x, y, z, w) -> np.ndarray:
-    """R of a unit quaternion (x, y, z, w)."""
-    return np.array(
-        [
-            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-        ]
-    )
