@@ -5,10 +5,18 @@ import functools
 import time
 from collections import defaultdict
 
+from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import LogVectorOutput
+
+from saros_drake.config import SarosConfig
+from saros_drake.diagram import add_saros, simulator_config
 from saros_drake.scenarios import list_scenarios, resolve_scenario, run_scenario
+from saros_drake.scenarios.runner import add_sequencer, advance_batches
 from saros_drake.systems.attitude_pid import AttitudePid
 from saros_drake.systems.joint_trajectory import JointTrajectoryGenerator
 from saros_drake.systems.monitors import ChaserMonitor
+from saros_drake.yardstick import TimedRun
 
 # The Python callbacks of the diagram's systems, by label.
 _CALLBACKS = {
@@ -55,6 +63,46 @@ def _timed_callbacks():
             setattr(cls, name, original)
 
 
+def run_state_logged(config: SarosConfig) -> TimedRun:
+    """``config`` (a resolved scenario) on the SAROS diagram and its
+    sequencer, as ``saros run`` builds them, with one logger on the plant's
+    state instead of the run's log: no monitor record, no signals derived
+    from it, no physics checks. The same simulation as
+    :func:`~saros_drake.scenarios.run_scenario`'s (the same events, so the
+    same steps and states), doing at the samples what the loop does."""
+    builder = DiagramBuilder()
+    saros = add_saros(builder, config)
+    config = saros.config
+    add_sequencer(builder, saros)
+    # At the run's log period (the controller's in every shipped scenario,
+    # the loop's samples): publish events end integrator steps, so the
+    # same times give the same steps as saros run's.
+    logger = LogVectorOutput(saros.outputs["plant_state"], builder, config.scenario.log_period)
+    diagram = builder.Build()
+    simulator = Simulator(diagram)
+    ApplySimulatorConfig(simulator_config(config), simulator)
+    context = simulator.get_mutable_context()
+    saros.set_initial_state(context)
+    duration = config.scenario.duration
+    start = time.perf_counter()
+    simulator.Initialize()
+    # saros run's drive (AdvanceTo a second at a time); it reads nothing of
+    # the scenario diagram it is handed.
+    advance_batches(None, None)(simulator, None, duration)
+    log = logger.FindLog(context)
+    times, states = log.sample_times().copy(), log.data().T.copy()
+    wall = time.perf_counter() - start
+    integrator = simulator.get_integrator()
+    return TimedRun(
+        duration,
+        wall,
+        integrator.get_num_steps_taken(),
+        integrator.get_num_derivative_evaluations(),
+        times,
+        states,
+    )
+
+
 def bench_scenarios(
     names: list[str] | None = None,
     *,
@@ -75,9 +123,12 @@ def bench_scenarios(
 
     With ``yardstick``, each diagram run is followed by a run of the same
     scenario as the plain loop of :mod:`saros_drake.yardstick` (pinocchio,
-    scipy's RK23, the same controllers), so that both see the same minutes
-    of this machine; the row then also holds loop_wall (s, the fastest),
-    loop_speed, loop_steps and loop_evaluations.
+    scipy's RK23, the same controllers) and by one of the diagram logging
+    what the loop logs (:func:`run_state_logged`), so that all three see
+    the same minutes of this machine; the row then also holds loop_wall
+    (s, the fastest), loop_speed, loop_steps, loop_evaluations, and
+    state_logged_wall (s, the fastest), state_logged_speed,
+    state_logged_steps and state_logged_evaluations.
     """
     if isinstance(repeats, bool) or not isinstance(repeats, int) or repeats < 1:
         raise ValueError(f"repeats must be a whole number >= 1, got {repeats!r}")
@@ -97,11 +148,12 @@ def bench_scenarios(
             loop.check(config)
     print(f"{'scenario':<12} {'simulated':>10} {'wall':>8} {'speed':>8}  CoM drift")
     for name, config in zip(names, configs, strict=True):
-        results, loops = [], []
+        results, loops, state_logged = [], [], []
         for _ in range(repeats):
             results.append(run_scenario(config))
             if yardstick:
                 loops.append(loop.run_loop(config))
+                state_logged.append(run_state_logged(config))
         result = min(results, key=lambda run: run.wall_time)
         com = result.log["ensemble_com_W"]
         drift = float(((com - com[0]) ** 2).sum(axis=1).max() ** 0.5)
@@ -118,18 +170,36 @@ def bench_scenarios(
         )
         if loops:
             fastest = min(loops, key=lambda run: run.wall_time)
-            row.update(
-                loop_wall=fastest.wall_time,
-                loop_speed=fastest.speed,
-                loop_steps=fastest.steps,
-                loop_evaluations=fastest.evaluations,
-            )
-            print(
-                f"{'  loop':<12} {fastest.simulated:9g}s {fastest.wall_time:7.3f}s "
-                f"{fastest.speed:7.0f}x  pinocchio + scipy RK23, the same controllers "
-                f"({fastest.steps} steps, {fastest.evaluations} evaluations); the diagram "
-                f"runs {fastest.wall_time / row['wall']:.2f}x its speed"
-            )
+            lean = min(state_logged, key=lambda run: run.wall_time)
+            for key, label, run, what in (
+                (
+                    "loop",
+                    "loop",
+                    fastest,
+                    "pinocchio + scipy RK23, the same controllers ({}); the diagram runs "
+                    f"{fastest.wall_time / row['wall']:.2f}x its speed",
+                ),
+                (
+                    "state_logged",
+                    "state log",
+                    lean,
+                    "the same diagram logging only the plant state, as the loop does ({}); "
+                    f"it runs {fastest.wall_time / lean.wall_time:.2f}x the loop's speed",
+                ),
+            ):
+                row.update(
+                    {
+                        f"{key}_wall": run.wall_time,
+                        f"{key}_speed": run.speed,
+                        f"{key}_steps": run.steps,
+                        f"{key}_evaluations": run.evaluations,
+                    }
+                )
+                counts = f"{run.steps} steps, {run.evaluations} evaluations"
+                print(
+                    f"{'  ' + label:<12} {run.simulated:9g}s {run.wall_time:7.3f}s "
+                    f"{run.speed:7.0f}x  {what.format(counts)}"
+                )
         if profile:
             with _timed_callbacks() as totals:
                 timed = run_scenario(config)

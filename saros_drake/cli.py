@@ -407,8 +407,9 @@ def _add_bench(commands) -> None:
         "--yardstick",
         action="store_true",
         help="also run each scenario as a plain loop without a Drake diagram (pinocchio's "
-        "ABA, scipy's RK23 at 1e-6, the same controllers), interleaved with the diagram's "
-        "runs; needs the 'yardstick' extra",
+        "ABA, scipy's RK23 at 1e-6, the same controllers) and as the diagram logging only "
+        "the plant's state, as the loop does, interleaved with the diagram's runs; needs "
+        "the 'yardstick' extra",
     )
     bench.add_argument(
         "--prediction",

@@ -70,13 +70,15 @@ def available() -> str:
 
 
 @dataclass(frozen=True)
-class LoopRun:
-    """One run of the loop."""
+class TimedRun:
+    """One timed run that logs the plant's state at the samples and nothing
+    else: the loop's (:func:`run_loop`), or the diagram's that logs the same
+    (``saros_drake.bench.run_state_logged``)."""
 
-    #: Simulated time (s) and the loop's wall time (s).
+    #: Simulated time (s) and the run's wall time (s).
     simulated: float
     wall_time: float
-    #: RK23 steps and right-hand-side evaluations.
+    #: Integrator steps and right-hand-side (derivative) evaluations.
     steps: int
     evaluations: int
     #: Sample times (s) and the plant's state there in Drake's layout
@@ -163,7 +165,7 @@ def check(config: SarosConfig) -> SarosConfig:
     return config
 
 
-def run_loop(config: SarosConfig, tolerance: float = TOLERANCE) -> LoopRun:
+def run_loop(config: SarosConfig, tolerance: float = TOLERANCE) -> TimedRun:
     """Runs ``config`` (a resolved scenario) as the plain loop, RK23 at
     rtol = atol = ``tolerance``.
 
@@ -373,4 +375,4 @@ def run_loop(config: SarosConfig, tolerance: float = TOLERANCE) -> LoopRun:
         step_size = solver.h_abs
         y = solver.y.copy()
     wall = time.perf_counter() - wall_start
-    return LoopRun(duration, wall, steps, evaluations, np.arange(samples + 1) * period, states)
+    return TimedRun(duration, wall, steps, evaluations, np.arange(samples + 1) * period, states)

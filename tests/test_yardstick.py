@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from saros_drake.bench import run_state_logged
 from saros_drake.scenarios import SCENARIO_DIR, resolve_scenario, run_scenario
 from saros_drake.scenarios.runner import shortened
 
@@ -82,7 +83,7 @@ def test_loop_at_its_tolerance_follows_the_shipped_run():
     assert 0 < loop.steps < loop.evaluations
 
 
-def test_saros_bench_yardstick_prints_both_rows():
+def test_saros_bench_yardstick_prints_the_loop_and_the_state_logged_diagram():
     done = subprocess.run(
         [str(SAROS), "bench", "test1", "--repeats", "1", "--no-profile", "--yardstick"],
         capture_output=True,
@@ -99,6 +100,24 @@ def test_saros_bench_yardstick_prints_both_rows():
     )
     assert "pinocchio + scipy RK23, the same controllers" in lines[2]
     assert "the diagram runs" in lines[2]
+    fields = lines[3].split()
+    assert fields[:3] == ["state", "log", "20s"], lines[3]
+    assert float(fields[4].rstrip("x")) == pytest.approx(
+        20.0 / float(fields[3].rstrip("s")), rel=0.05
+    )
+    assert "logging only the plant state" in lines[3] and "the loop's speed" in lines[3]
+
+
+def test_the_state_logged_diagram_is_the_same_simulation_as_saros_run():
+    # The speed comparison it stands for needs the same run, not only the
+    # same diagram: the same steps and, bit for bit, the same states.
+    config = shortened(resolve_scenario("test6"), 10.0)
+    logged = run_state_logged(config)
+    result = run_scenario(config)
+    np.testing.assert_array_equal(logged.times, result.log["time"])
+    np.testing.assert_array_equal(logged.plant_states, result.log["plant_state"])
+    assert 0 < logged.steps < logged.evaluations
+    assert logged.speed == pytest.approx(10.0 / logged.wall_time)
 
 
 def test_saros_bench_yardstick_refuses_a_scenario_the_loop_cannot_run_before_any_run(tmp_path):

@@ -142,14 +142,9 @@ class ScenarioDiagram:
     torque_logger: VectorLogSink
 
 
-def build_scenario_diagram(
-    config: SarosConfig, meshcat: Meshcat | None = None, *, add=add_saros
-) -> ScenarioDiagram:
-    """The SAROS diagram (``add(builder, config, meshcat)``, by default
-    :func:`add_saros`) with the scenario's sequencer on its inputs and a
-    logger on every logged signal."""
-    builder = DiagramBuilder()
-    saros = add(builder, config, meshcat)
+def add_sequencer(builder: DiagramBuilder, saros: Saros) -> ScenarioSequencer:
+    """The scenario's sequencer (``saros.config.scenario.events``), named
+    "sequencer", on the SAROS inputs it commands."""
     config = saros.config
     sequencer = builder.AddNamedSystem(
         "sequencer",
@@ -161,6 +156,19 @@ def build_scenario_diagram(
     )
     for name in COMMANDS:
         builder.Connect(sequencer.GetOutputPort(name), saros.inputs[name])
+    return sequencer
+
+
+def build_scenario_diagram(
+    config: SarosConfig, meshcat: Meshcat | None = None, *, add=add_saros
+) -> ScenarioDiagram:
+    """The SAROS diagram (``add(builder, config, meshcat)``, by default
+    :func:`add_saros`) with the scenario's sequencer on its inputs and a
+    logger on every logged signal."""
+    builder = DiagramBuilder()
+    saros = add(builder, config, meshcat)
+    config = saros.config
+    sequencer = add_sequencer(builder, saros)
     # One logger on one multiplexed vector: a sample then costs one publish
     # event. The monitor's derived signals are logged as the record of what
     # they are computed from, and computed for the whole log at once after
