@@ -103,6 +103,23 @@ def run_state_logged(config: SarosConfig) -> TimedRun:
     )
 
 
+def _counts(run: TimedRun) -> str:
+    return f"{run.steps} steps, {run.evaluations} evaluations"
+
+
+def _timed_row(row: dict, key: str, label: str, run: TimedRun, text: str) -> None:
+    """Adds ``run``'s figures to ``row`` under ``key``_… and prints its line."""
+    row.update(
+        {
+            f"{key}_wall": run.wall_time,
+            f"{key}_speed": run.speed,
+            f"{key}_steps": run.steps,
+            f"{key}_evaluations": run.evaluations,
+        }
+    )
+    print(f"{'  ' + label:<12} {run.simulated:9g}s {run.wall_time:7.3f}s {run.speed:7.0f}x  {text}")
+
+
 def bench_scenarios(
     names: list[str] | None = None,
     *,
@@ -171,35 +188,23 @@ def bench_scenarios(
         if loops:
             fastest = min(loops, key=lambda run: run.wall_time)
             lean = min(state_logged, key=lambda run: run.wall_time)
-            for key, label, run, what in (
-                (
-                    "loop",
-                    "loop",
-                    fastest,
-                    "pinocchio + scipy RK23, the same controllers ({}); the diagram runs "
-                    f"{fastest.wall_time / row['wall']:.2f}x its speed",
-                ),
-                (
-                    "state_logged",
-                    "state log",
-                    lean,
-                    "the same diagram logging only the plant state, as the loop does ({}); "
-                    f"it runs {fastest.wall_time / lean.wall_time:.2f}x the loop's speed",
-                ),
-            ):
-                row.update(
-                    {
-                        f"{key}_wall": run.wall_time,
-                        f"{key}_speed": run.speed,
-                        f"{key}_steps": run.steps,
-                        f"{key}_evaluations": run.evaluations,
-                    }
-                )
-                counts = f"{run.steps} steps, {run.evaluations} evaluations"
-                print(
-                    f"{'  ' + label:<12} {run.simulated:9g}s {run.wall_time:7.3f}s "
-                    f"{run.speed:7.0f}x  {what.format(counts)}"
-                )
+            _timed_row(
+                row,
+                "loop",
+                "loop",
+                fastest,
+                f"pinocchio + scipy RK23, the same controllers ({_counts(fastest)}); the "
+                f"diagram runs {fastest.wall_time / row['wall']:.2f}x its speed",
+            )
+            _timed_row(
+                row,
+                "state_logged",
+                "state log",
+                lean,
+                "the same diagram logging only the plant state, as the loop does "
+                f"({_counts(lean)}); it runs {fastest.wall_time / lean.wall_time:.2f}x the "
+                "loop's speed",
+            )
         if profile:
             with _timed_callbacks() as totals:
                 timed = run_scenario(config)

@@ -110,7 +110,7 @@ def test_saros_bench_yardstick_prints_the_loop_and_the_state_logged_diagram():
 
 def test_the_state_logged_diagram_is_the_same_simulation_as_saros_run():
     # The speed comparison it stands for needs the same run, not only the
-    # same diagram: the same steps and, bit for bit, the same states.
+    # same diagram: bit for bit the same states at the same times.
     config = shortened(resolve_scenario("test6"), 10.0)
     logged = run_state_logged(config)
     result = run_scenario(config)
