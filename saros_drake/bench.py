@@ -5,18 +5,17 @@ import functools
 import time
 from collections import defaultdict
 
-from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import LogVectorOutput
 
+from saros_drake import yardstick as plain_loop
 from saros_drake.config import SarosConfig
-from saros_drake.diagram import add_saros, simulator_config
+from saros_drake.diagram import add_saros, make_simulator
 from saros_drake.scenarios import list_scenarios, resolve_scenario, run_scenario
 from saros_drake.scenarios.runner import add_sequencer, advance_batches
 from saros_drake.systems.attitude_pid import AttitudePid
 from saros_drake.systems.joint_trajectory import JointTrajectoryGenerator
 from saros_drake.systems.monitors import ChaserMonitor
-from saros_drake.yardstick import TimedRun
 
 # The Python callbacks of the diagram's systems, by label.
 _CALLBACKS = {
@@ -63,7 +62,7 @@ def _timed_callbacks():
             setattr(cls, name, original)
 
 
-def run_state_logged(config: SarosConfig) -> TimedRun:
+def run_state_logged(config: SarosConfig) -> plain_loop.TimedRun:
     """``config`` (a resolved scenario) on the SAROS diagram and its
     sequencer, as ``saros run`` builds them, with one logger on the plant's
     state instead of the run's log: no monitor record, no signals derived
@@ -78,11 +77,8 @@ def run_state_logged(config: SarosConfig) -> TimedRun:
     # the loop's samples): publish events end integrator steps, so the
     # same times give the same steps as saros run's.
     logger = LogVectorOutput(saros.outputs["plant_state"], builder, config.scenario.log_period)
-    diagram = builder.Build()
-    simulator = Simulator(diagram)
-    ApplySimulatorConfig(simulator_config(config), simulator)
+    simulator = make_simulator(builder.Build(), saros)
     context = simulator.get_mutable_context()
-    saros.set_initial_state(context)
     duration = config.scenario.duration
     start = time.perf_counter()
     simulator.Initialize()
@@ -93,7 +89,7 @@ def run_state_logged(config: SarosConfig) -> TimedRun:
     times, states = log.sample_times().copy(), log.data().T.copy()
     wall = time.perf_counter() - start
     integrator = simulator.get_integrator()
-    return TimedRun(
+    return plain_loop.TimedRun(
         duration,
         wall,
         integrator.get_num_steps_taken(),
@@ -103,11 +99,11 @@ def run_state_logged(config: SarosConfig) -> TimedRun:
     )
 
 
-def _counts(run: TimedRun) -> str:
+def _counts(run: plain_loop.TimedRun) -> str:
     return f"{run.steps} steps, {run.evaluations} evaluations"
 
 
-def _timed_row(row: dict, key: str, label: str, run: TimedRun, text: str) -> None:
+def _timed_row(row: dict, key: str, label: str, run: plain_loop.TimedRun, text: str) -> None:
     """Adds ``run``'s figures to ``row`` under ``key``_… and prints its line."""
     row.update(
         {
@@ -150,9 +146,7 @@ def bench_scenarios(
     if isinstance(repeats, bool) or not isinstance(repeats, int) or repeats < 1:
         raise ValueError(f"repeats must be a whole number >= 1, got {repeats!r}")
     if yardstick:
-        from saros_drake import yardstick as loop
-
-        missing = loop.available()
+        missing = plain_loop.available()
         if missing:
             raise ValueError(f"--yardstick: {missing}")
     rows = []
@@ -162,14 +156,14 @@ def bench_scenarios(
     configs = [resolve_scenario(name) for name in names]
     if yardstick:
         for config in configs:
-            loop.check(config)
+            plain_loop.check(config)
     print(f"{'scenario':<12} {'simulated':>10} {'wall':>8} {'speed':>8}  CoM drift")
     for name, config in zip(names, configs, strict=True):
         results, loops, state_logged = [], [], []
         for _ in range(repeats):
             results.append(run_scenario(config))
             if yardstick:
-                loops.append(loop.run_loop(config))
+                loops.append(plain_loop.run_loop(config))
                 state_logged.append(run_state_logged(config))
         result = min(results, key=lambda run: run.wall_time)
         com = result.log["ensemble_com_W"]

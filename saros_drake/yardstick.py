@@ -46,7 +46,7 @@ from saros_drake.diagram import add_chaser_and_target, make_joint_trajectory, se
 from saros_drake.kinematics import instance_of, positive_number
 from saros_drake.systems import joint_reference
 from saros_drake.systems.attitude_pid import AttitudePid
-from saros_drake.systems.sequencer import ScenarioSequencer
+from saros_drake.systems.sequencer import scenario_sequencer
 
 #: scipy's RK23 tolerances of the issue's loop (relative and absolute).
 TOLERANCE = 1e-6
@@ -194,11 +194,7 @@ def run_loop(config: SarosConfig, tolerance: float = TOLERANCE) -> TimedRun:
 
     pid = AttitudePid(config.attitude_control, chaser.satellite.index())
     generator = make_joint_trajectory(config)
-    sequencer = ScenarioSequencer(
-        config.scenario.events,
-        initial_attitude_command=config.initial_state.attitude,
-        initial_target_W=handle_W,
-    )
+    sequencer = scenario_sequencer(config, handle_W)
     cooperative = config.attitude_control.cooperative
     pid_context, generator_context = pid.CreateDefaultContext(), generator.CreateDefaultContext()
     sequencer_context = sequencer.CreateDefaultContext()

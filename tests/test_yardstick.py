@@ -71,9 +71,11 @@ def test_loop_and_diagram_agree_at_fine_tolerances(name):
 
 def test_loop_at_its_tolerance_follows_the_shipped_run():
     # The loop agrees with our log to 1e-5 rad. At the shipped
-    # accuracy (3e-6) the diagram's own RK3 error is 3.6e-5 rad on the
-    # joints during the reach (against a 1e-10 run of either); the loop's
-    # at 1e-6 is 7.5e-6. So both are checked against the fine run.
+    # accuracy (3e-6) the diagram is 3.6e-5 rad from a 1e-10 run on the
+    # joints during the reach, the loop at 1e-6 7.5e-6: the diagram's gap is
+    # a replanning decision of the generator taken at another sample
+    # (BUILD_NOTES, "The yardstick loop"), not its integration error. So
+    # both are checked against the fine run.
     config = shortened(resolve_scenario("test6"), 10.0)
     loop = run_loop(config)
     fine = run_loop(config, tolerance=1e-10)

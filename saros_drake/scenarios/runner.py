@@ -34,7 +34,7 @@ from saros_drake.scenarios.log import (
 )
 from saros_drake.scenarios.physics import applied_torque_record, physics_checks
 from saros_drake.systems.monitors import MONITOR_DERIVED_SIGNALS
-from saros_drake.systems.sequencer import COMMANDS, ScenarioSequencer
+from saros_drake.systems.sequencer import COMMANDS, ScenarioSequencer, scenario_sequencer
 
 # Simulated seconds between progress reports, and between the polls of
 # ``stop``: a signal handler only sets a flag, the run stops here.
@@ -145,14 +145,8 @@ class ScenarioDiagram:
 def add_sequencer(builder: DiagramBuilder, saros: Saros) -> ScenarioSequencer:
     """The scenario's sequencer (``saros.config.scenario.events``), named
     "sequencer", on the SAROS inputs it commands."""
-    config = saros.config
     sequencer = builder.AddNamedSystem(
-        "sequencer",
-        ScenarioSequencer(
-            config.scenario.events,
-            initial_attitude_command=config.initial_state.attitude,
-            initial_target_W=saros.handle_position_W,
-        ),
+        "sequencer", scenario_sequencer(saros.config, saros.handle_position_W)
     )
     for name in COMMANDS:
         builder.Connect(sequencer.GetOutputPort(name), saros.inputs[name])

@@ -5,7 +5,7 @@ from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.primitives import Demultiplexer, TrajectorySource
 from pydrake.trajectories import PiecewisePolynomial
 
-from saros_drake.config import Event
+from saros_drake.config import Event, SarosConfig
 from saros_drake.signals import SIGNALS
 
 #: The commands, in the order of the timeline's rows: name -> size. Each is
@@ -79,3 +79,14 @@ class ScenarioSequencer(Diagram):
     def switch_times(self) -> np.ndarray:
         """The times (s) at which some command changes."""
         return self._times[1:].copy()
+
+
+def scenario_sequencer(config: SarosConfig, initial_target_W) -> ScenarioSequencer:
+    """The sequencer of a validated ``config``'s scenario: its events, the
+    initial attitude as the first attitude command and ``initial_target_W``
+    (the handle, p_WH) as the first target."""
+    return ScenarioSequencer(
+        config.scenario.events,
+        initial_attitude_command=config.initial_state.attitude,
+        initial_target_W=initial_target_W,
+    )
