@@ -21,7 +21,16 @@ from saros_drake.systems.monitors import ChaserMonitor
 _CALLBACKS = {
     "attitude PID": (AttitudePid, ("_update",)),
     "ruckig trajectory": (JointTrajectoryGenerator, ("_update", "_calc_plan")),
-    "monitors": (ChaserMonitor, ("_calc_satellite_state", "_calc_record", "derived_signals")),
+    "monitors": (
+        ChaserMonitor,
+        (
+            "_calc_attitude_angles",
+            "_calc_satellite_rate",
+            "_calc_record",
+            "satellite_signals",
+            "derived_signals",
+        ),
+    ),
 }
 
 

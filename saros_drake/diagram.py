@@ -252,10 +252,7 @@ def add_saros(
 
     # Plant outputs the monitor derives its signals from (all C++).
     builder.Connect(plant.get_body_poses_output_port(), monitor.GetInputPort("body_poses"))
-    builder.Connect(
-        plant.get_body_spatial_velocities_output_port(),
-        monitor.GetInputPort("body_spatial_velocities"),
-    )
+    builder.Connect(plant.get_state_output_port(), monitor.GetInputPort("plant_state"))
     builder.Connect(
         plant.get_reaction_forces_output_port(), monitor.GetInputPort("reaction_forces")
     )

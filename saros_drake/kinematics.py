@@ -394,6 +394,26 @@ def rotation_from_attitude_angles(angles) -> np.ndarray:
     )
 
 
+def rotations_from_quaternions(wxyz: np.ndarray) -> np.ndarray:
+    """The rotation matrices (N × 3 × 3) of quaternions (N × 4 rows of
+    [w, x, y, z], as a plant's state holds a floating body's), of unit
+    norm or not: scaled by 2/|q|², as Drake's RotationMatrix(Quaternion)
+    normalizes an integrated quaternion (the plant's poses agree to 1e-15).
+    Vectorised over a log's rows, where a pydrake call per row costs more
+    than the arithmetic."""
+    w, x, y, z = np.asarray(wxyz, dtype=float).T
+    scale = 2.0 / (w * w + x * x + y * y + z * z)
+    sx, sy, sz = scale * x, scale * y, scale * z
+    return np.stack(
+        [
+            np.stack([1.0 - sy * y - sz * z, sx * y - sz * w, sx * z + sy * w], axis=-1),
+            np.stack([sx * y + sz * w, 1.0 - sx * x - sz * z, sy * z - sx * w], axis=-1),
+            np.stack([sx * z - sy * w, sy * z + sx * w, 1.0 - sx * x - sy * y], axis=-1),
+        ],
+        axis=1,
+    )
+
+
 def attitude_angles(R_WS) -> np.ndarray:
     """The 1-2-3 attitude angles (roll, pitch, yaw) in rad of R_WS, Eq. 2.29.
 
@@ -427,6 +447,28 @@ def attitude_angles_unchecked(R_WS: np.ndarray) -> np.ndarray:
         theta1 = math.atan2(C[1, 2], C[1, 1])
         theta3 = 0.0
     return np.array([theta1, theta2, theta3])
+
+
+def attitude_angles_of_rotations(R_WS: np.ndarray) -> np.ndarray:
+    """:func:`attitude_angles_unchecked` of N rotations at once (N × 3 × 3
+    to N × 3), the same formulas and gimbal-lock branch row by row, for a
+    log's rows."""
+    R_WS = np.asarray(R_WS, dtype=float)
+    # C = R_WSᵀ: C[2,1] = R[1,2], C[2,2] = R[2,2], C[2,0] = R[0,2], ...
+    cos_theta2 = np.hypot(R_WS[:, 1, 2], R_WS[:, 2, 2])
+    regular = cos_theta2 > _GIMBAL_TOLERANCE
+    return np.stack(
+        [
+            np.where(
+                regular,
+                np.arctan2(-R_WS[:, 1, 2], R_WS[:, 2, 2]),
+                np.arctan2(R_WS[:, 2, 1], R_WS[:, 1, 1]),
+            ),
+            np.arctan2(R_WS[:, 0, 2], cos_theta2),
+            np.where(regular, np.arctan2(-R_WS[:, 0, 1], R_WS[:, 0, 0]), 0.0),
+        ],
+        axis=1,
+    )
 
 
 def target_in_arm_frame(X_WS, p_WT) -> np.ndarray:

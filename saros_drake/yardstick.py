@@ -23,7 +23,7 @@ consistency), so it does less per sample than ``saros run``.
 
 Only the loop's time is measured: from the initial state to the scenario's
 end. ``saros run``'s wall time runs from ``Initialize`` to the assembled log,
-its physics checks included (≈ 4 % of Simulation 5's); building the model
+its physics checks included (≈ 1 % of Simulation 5's); building the model
 and the controllers is counted in neither.
 
 The loop needs pinocchio (``pin``) and scipy, which the package itself does

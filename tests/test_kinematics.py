@@ -5,15 +5,18 @@ import math
 
 import numpy as np
 import pytest
+from pydrake.common.eigen_geometry import Quaternion
 from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 
 from saros_drake.kinematics import (
     ArmGeometry,
     attitude_angles,
+    attitude_angles_of_rotations,
     closest_reachable_point,
     forward_kinematics,
     inverse_kinematics,
     rotation_from_attitude_angles,
+    rotations_from_quaternions,
     target_in_arm_frame,
 )
 
@@ -255,3 +258,35 @@ def test_equation_2_29_is_the_product_of_equation_2_28():
         angles = rng.uniform(-math.pi, math.pi, 3)
         C_ba = principal(2, angles[2]) @ principal(1, angles[1]) @ principal(0, angles[0])
         np.testing.assert_allclose(rotation_from_attitude_angles(angles), C_ba.T, atol=1e-15)
+
+
+def test_rotations_from_quaternions_normalize_as_drake_does():
+    """An integrated quaternion is not of unit norm: the rotation of
+    q/|q|, as Drake's RotationMatrix(Quaternion) and a plant's floating body
+    pose take it, for every row at once (a log's)."""
+    q = rng.normal(size=(50, 4))
+    q /= np.linalg.norm(q, axis=1)[:, None]
+    q[0] = [1.0, 0.0, 0.0, 0.0]
+    truth = np.array([RotationMatrix(Quaternion(row)).matrix() for row in q])
+    off_norm = q * (1.0 + rng.uniform(-1e-4, 1e-4, size=(50, 1)))
+    rotations = rotations_from_quaternions(off_norm)
+    assert rotations.shape == (50, 3, 3)
+    np.testing.assert_allclose(rotations, truth, atol=1e-14, rtol=0)
+    # Not normalized (the unit-quaternion formula), the rows would be off by
+    # up to twice the norm's error: the tolerance above tells them apart.
+    _, _, y, z = off_norm.T
+    assert np.abs(1.0 - 2.0 * (y * y + z * z) - truth[:, 0, 0]).max() > 1e-5
+    np.testing.assert_array_equal(rotations[0], np.eye(3))
+
+
+def test_attitude_angles_of_rotations_row_by_row():
+    """The vectorised angles equal the scalar function's, gimbal lock included."""
+    angles = rng.uniform(-np.pi, np.pi, size=(40, 3))
+    angles[:, 1] /= 2.0
+    angles[0, 1], angles[1, 1] = np.pi / 2, -np.pi / 2  # gimbal lock both ways
+    rotations = np.array([rotation_from_attitude_angles(a) for a in angles])
+    expected = np.array([attitude_angles(R) for R in rotations])
+    np.testing.assert_allclose(
+        attitude_angles_of_rotations(rotations), expected, atol=1e-15, rtol=0
+    )
+    assert expected[0, 2] == expected[1, 2] == 0.0

@@ -1,7 +1,7 @@
 """Every run checks its own physics, and the checks catch a broken model.
 
-Each run's log carries, recomputed after the run with an independent plant
-of the chaser from the logged ``plant_state`` (``scenarios.physics_checks``):
+Each run's log carries, recomputed after the run with a model of the
+chaser of its own from the logged ``plant_state`` (``scenarios.physics_checks``):
 
 - ``momentum_balance_residual``: |h - h(0) - ∫τ_act,W dt| relative to the
   momentum the bodies carry (at least 1 N·m·s);
@@ -100,8 +100,10 @@ def test_shipped_scenarios_pass_their_physics_checks(name):
 def test_the_angular_momentum_of_a_rigid_spin_is_the_ensemble_inertia_times_its_rate():
     """At t = 0 the arm is at rest on a spinning satellite: the chaser turns
     as one rigid body, so its h about W's origin is I_C w + m p_WCcm × v_WCcm
-    with the monitor's ensemble inertia and CoM (from the run's body poses),
-    against the independent plant's h from the logged state."""
+    with the monitor's ensemble inertia and CoM, against the checks' own h
+    from the logged state (both from the chain of poses that
+    tests/test_chain.py checks against the plant's; the momenta are checked
+    against Drake's below)."""
     config = resolve_scenario("test1")
     config.initial_state.attitude = [0.3, -0.2, 0.5]
     config.initial_state.angular_velocity_S = [0.01, -0.02, 0.03]
@@ -243,3 +245,46 @@ def test_the_logged_joint_acceleration_is_the_derivative_of_the_joint_rate():
         print(f"\njoint {joint + 1}: correlation {correlation:.6f}, RMS difference {rms:.2g}")
         assert correlation > 0.99
         assert rms < 4e-4  # rad/s², 10 times the worst measured
+
+
+def test_angular_momenta_equal_the_plants_spatial_momentum():
+    """The checks' momenta, vectorised over a log's rows, against Drake's
+    spatial momentum of a plant with the same bodies, row by row: the
+    ensemble's and the satellite's own, with a study's dispersed inertias."""
+    from pydrake.multibody.tree import SpatialInertia
+
+    from saros_drake.model import make_chaser_plant
+    from saros_drake.scenarios.physics import angular_momenta
+
+    plant, chaser = make_chaser_plant()
+    context = plant.CreateDefaultContext()
+    rng = np.random.default_rng(7)
+    M_BBo_B = []
+    for body in chaser.bodies:
+        M = body.default_spatial_inertia()
+        p_BoBcm_B = M.get_com() + rng.uniform(-0.05, 0.05, 3)
+        I_BBcm_B = M.Shift(M.get_com()).CalcRotationalInertia()
+        dispersed = SpatialInertia.MakeFromCentralInertia(
+            M.get_mass() * 1.07, p_BoBcm_B, I_BBcm_B * 0.93
+        )
+        body.SetSpatialInertiaInBodyFrame(context, dispersed)
+        M_BBo_B.append(dispersed)
+    states = np.tile(plant.GetPositionsAndVelocities(context), (20, 1))
+    quaternions = rng.normal(size=(20, 4))
+    states[:, :4] = quaternions / np.linalg.norm(quaternions, axis=1)[:, None]
+    states[:, 4:10] = rng.uniform(-2.0, 2.0, size=(20, 6))
+    states[:, 10:] = rng.uniform(-0.3, 0.3, size=(20, 9))
+    h_B_W = angular_momenta(states, M_BBo_B)
+    satellite = chaser.satellite
+    for state, h in zip(states, h_B_W, strict=True):
+        plant.SetPositionsAndVelocities(context, state)
+        truth = plant.CalcSpatialMomentumInWorldAboutPoint(
+            context, [chaser.model_instance], np.zeros(3)
+        ).rotational()
+        np.testing.assert_allclose(h.sum(axis=0), truth, atol=1e-12 * np.abs(truth).max())
+        X_WS = plant.EvalBodyPoseInWorld(context, satellite)
+        L_WSo_W = M_BBo_B[0].ReExpress(X_WS.rotation()) * plant.EvalBodySpatialVelocityInWorld(
+            context, satellite
+        )
+        L_WWo_W = L_WSo_W.Shift(-X_WS.translation())
+        np.testing.assert_allclose(h[0], L_WWo_W.rotational(), atol=1e-12 * np.abs(truth).max())

@@ -10,7 +10,7 @@ from saros_drake import ConfigError, SarosConfig, list_scenarios, run_scenario
 from saros_drake.config import Criterion, Event, load_config
 from saros_drake.diagram import add_saros
 from saros_drake.scenarios import SCENARIO_DIR, execute_scenario, resolve_scenario
-from saros_drake.systems.monitors import MONITOR_DERIVED_SIGNALS
+from saros_drake.systems.monitors import RECORDED_SIGNALS
 
 EXPECTED = (
     [f"test{i}" for i in range(1, 7)]
@@ -276,16 +276,17 @@ def test_runs_are_deterministic():
 
 
 def test_logged_monitor_signals_equal_its_ports_sampled_online():
-    """The scenario log records the monitor's inputs and derives the arm's
-    load, the mass properties and the end-effector signals for the whole log
-    after the run; they must equal the monitor's own output ports sampled
-    during the run by a logger of their own."""
+    """The scenario log records the monitor's inputs and derives the
+    satellite's attitude and rate, the arm's load, the mass properties and
+    the end-effector signals for the whole log after the run; they must
+    equal the monitor's own output ports sampled during the run by a logger
+    of their own."""
     config = resolve_scenario("test5")  # arm moving, control on and off
     loggers, simulators = {}, []
 
     def add(builder, config, meshcat):
         saros = add_saros(builder, config, meshcat)
-        for name in MONITOR_DERIVED_SIGNALS:
+        for name in RECORDED_SIGNALS:
             port = saros.monitor.GetOutputPort(name)
             loggers[name] = LogVectorOutput(port, builder, config.scenario.log_period)
         return saros

@@ -10,7 +10,7 @@ import numpy as np
 from saros_drake.config import SarosConfig
 from saros_drake.kinematics import ArmGeometry, p_SA
 from saros_drake.signals import LOG_SIGNALS, SIGNALS
-from saros_drake.systems.monitors import MONITOR_DERIVED_SIGNALS
+from saros_drake.systems.monitors import RECORDED_SIGNALS
 
 if TYPE_CHECKING:
     from saros_drake.scenarios.runner import ScenarioDiagram
@@ -48,12 +48,18 @@ def collect_log(scenario: "ScenarioDiagram", root_context) -> dict[str, np.ndarr
         if name != MONITOR_RECORD:
             log[name] = samples[:, rows].copy()
     monitor = scenario.saros.monitor
-    derived = monitor.derived_signals(
-        samples[:, scenario.columns[MONITOR_RECORD]],
-        monitor.mass_properties(monitor.GetMyContextFromRoot(root_context)),
+    records = samples[:, scenario.columns[MONITOR_RECORD]]
+    derived = np.concatenate(
+        [
+            monitor.satellite_signals(records),
+            monitor.derived_signals(
+                records, monitor.mass_properties(monitor.GetMyContextFromRoot(root_context))
+            ),
+        ],
+        axis=1,
     )
     start = 0
-    for name, width in MONITOR_DERIVED_SIGNALS.items():
+    for name, width in RECORDED_SIGNALS.items():
         log[name] = derived[:, start : start + width]
         start += width
     for scalar in _SCALAR_PORTS:

@@ -1,10 +1,12 @@
 """The checks every run makes of its own physics, recomputed from its log
-with a plant of the chaser of their own."""
+with a model of the chaser of their own."""
 
 import functools
 
 import numpy as np
 
+from saros_drake.chain import JointChain
+from saros_drake.kinematics import rotations_from_quaternions
 from saros_drake.model import make_chaser_plant
 
 #: The checks every run makes of its own physics (see :func:`physics_checks`).
@@ -17,10 +19,42 @@ MOMENTUM_FLOOR = 1.0
 
 
 @functools.cache
-def _chaser_plant():
+def _chaser_model():
     """A plant of the chaser alone, independent of the run's (the target is
-    welded to W and holds no momentum); built once, it has no state."""
-    return make_chaser_plant()
+    welded to W and holds no momentum), its handles and its chain; built
+    once, none has state."""
+    plant, chaser = make_chaser_plant()
+    return plant, chaser, JointChain(plant, chaser)
+
+
+def angular_momenta(states: np.ndarray, M_BBo_B: list | None = None) -> np.ndarray:
+    """Each body's angular momentum about W's origin, in W (N·m·s; N ×
+    bodies × 3, in ``chaser.bodies`` order, the satellite first), at each
+    row of ``states`` (the plant's state [q; v]), from the chaser model's
+    own frames and the bodies' spatial inertias ``M_BBo_B`` (about Bo, in B;
+    by default the model's):
+
+        h_B = R_WB I_Bcm R_WBᵀ w_WB + m_B p_WBcm × v_WBcm.
+
+    Vectorised over the rows (saros_drake.chain): the plant's own spatial
+    momentum, a pydrake call per row, cost 1.5-2 % of Simulation 5's run."""
+    _, chaser, chain = _chaser_model()
+    if M_BBo_B is None:
+        M_BBo_B = [body.default_spatial_inertia() for body in chaser.bodies]
+    masses = np.array([M.get_mass() for M in M_BBo_B])
+    p_BoBcm_B = np.array([M.get_com() for M in M_BBo_B])
+    I_BBcm_B = np.array(
+        [M.Shift(M.get_com()).CalcRotationalInertia().CopyToFullMatrix3() for M in M_BBo_B]
+    )
+    X_WB = chain.body_poses(states[:, chain.position_rows])
+    w_WB_W, v_WBo_W = chain.body_velocities(X_WB, states[:, chain.velocity_rows])
+    R_WB = X_WB[..., :3]
+    p_BoBcm_W = (R_WB @ p_BoBcm_B[:, :, None])[..., 0]
+    v_WBcm_W = v_WBo_W + np.cross(w_WB_W, p_BoBcm_W)
+    I_BBcm_W = R_WB @ I_BBcm_B @ R_WB.transpose(0, 1, 3, 2)
+    return (I_BBcm_W @ w_WB_W[..., None])[..., 0] + masses[:, None] * np.cross(
+        X_WB[..., 3] + p_BoBcm_W, v_WBcm_W
+    )
 
 
 def held_torque_integral(times: np.ndarray, torque: np.ndarray) -> np.ndarray:
@@ -57,8 +91,9 @@ def physics_checks(
     *,
     M_BBo_B: list | None = None,
 ) -> dict[str, np.ndarray]:
-    """What a run's log says of its own physics, recomputed with an
-    independent plant of the chaser from the logged ``plant_state``.
+    """What a run's log says of its own physics, recomputed with a model of
+    the chaser of its own (:func:`angular_momenta`) from the logged
+    ``plant_state``.
 
     Args:
         log: a run's log (``time``, ``plant_state``, ``ensemble_com_W``,
@@ -86,32 +121,12 @@ def physics_checks(
         - ``robot_torque_consistency``: the satellite's Euler equation about
           its CoM, I_S α_S + ω_S × I_S ω_S - τ_act,S - τ_robot,S (N·m, in S).
     """
-    plant, chaser = _chaser_plant()
-    satellite = chaser.satellite
-    context = plant.CreateDefaultContext()
-    if M_BBo_B is not None:
-        for body, M in zip(chaser.bodies, M_BBo_B, strict=True):
-            body.SetSpatialInertiaInBodyFrame(context, M)
+    _, chaser, chain = _chaser_model()
+    if M_BBo_B is None:
+        M_BBo_B = [body.default_spatial_inertia() for body in chaser.bodies]
     states = log["plant_state"]
-    count = len(states)
-    h_W, R_WS = np.empty((count, 3)), np.empty((count, 3, 3))
-    for k, state in enumerate(states):
-        plant.SetPositionsAndVelocities(context, state)
-        h_W[k] = plant.CalcSpatialMomentumInWorldAboutPoint(
-            context, [chaser.model_instance], np.zeros(3)
-        ).rotational()
-        R_WS[k] = plant.EvalBodyPoseInWorld(context, satellite).rotation().matrix()
-
-    M_SSo_S = satellite.CalcSpatialInertiaInBodyFrame(context)
-    p_SoScm_S = M_SSo_S.get_com()
-    I_SScm_S = M_SSo_S.Shift(p_SoScm_S).CalcRotationalInertia().CopyToFullMatrix3()
-    q_start = satellite.floating_positions_start() + 4  # after [qw qx qy qz]
-    v_start = plant.num_positions() + satellite.floating_velocities_start_in_v()
-    p_WSo = states[:, q_start : q_start + 3]
-    w_WS_W, v_WSo_W = states[:, v_start : v_start + 3], states[:, v_start + 3 : v_start + 6]
-    p_SoScm_W = R_WS @ p_SoScm_S
-    h_S_W = (R_WS @ I_SScm_S @ R_WS.transpose(0, 2, 1) @ w_WS_W[:, :, None])[:, :, 0]
-    h_S_W += M_SSo_S.get_mass() * np.cross(p_WSo + p_SoScm_W, v_WSo_W + np.cross(w_WS_W, p_SoScm_W))
+    h_B_W = angular_momenta(states, M_BBo_B)
+    h_W, h_S_W = h_B_W.sum(axis=1), h_B_W[:, 0]
     carried = np.linalg.norm(h_S_W, axis=1) + np.linalg.norm(h_W - h_S_W, axis=1)
     scale = max(float(carried.max(initial=0.0)), MOMENTUM_FLOOR)
 
@@ -124,7 +139,9 @@ def physics_checks(
     # (before a tick's update). The logged actuator_torque is not τ_act,S
     # there: it is τ_act,W in S at the tick, and the satellite has turned
     # since (3.4e-3 N·m apart in Simulation 5).
-    R_SW = R_WS.transpose(0, 2, 1)
+    M_SSo_S = M_BBo_B[0]
+    I_SScm_S = M_SSo_S.Shift(M_SSo_S.get_com()).CalcRotationalInertia().CopyToFullMatrix3()
+    R_SW = rotations_from_quaternions(states[:, chain.position_rows[:4]]).transpose(0, 2, 1)
     alpha_WS_S = (R_SW @ log["satellite_angular_acceleration_W"][:, :, None])[:, :, 0]
     tau_act_S = (R_SW @ log["actuator_torque_W"][:, :, None])[:, :, 0]
     w_WS_S = log["satellite_angular_velocity"]

@@ -33,7 +33,7 @@ from saros_drake.scenarios.log import (
     collect_log,
 )
 from saros_drake.scenarios.physics import applied_torque_record, physics_checks
-from saros_drake.systems.monitors import MONITOR_DERIVED_SIGNALS
+from saros_drake.systems.monitors import RECORDED_SIGNALS
 from saros_drake.systems.sequencer import COMMANDS, ScenarioSequencer, scenario_sequencer
 
 # Simulated seconds between progress reports, and between the polls of
@@ -164,13 +164,11 @@ def build_scenario_diagram(
     config = saros.config
     sequencer = add_sequencer(builder, saros)
     # One logger on one multiplexed vector: a sample then costs one publish
-    # event. The monitor's derived signals are logged as the record of what
-    # they are computed from, and computed for the whole log at once after
-    # the run (ChaserMonitor.derived_signals, the code its ports use).
+    # event. The monitor's signals are logged as the record of what they
+    # are computed from, and computed for the whole log at once after the
+    # run (ChaserMonitor.satellite_signals and derived_signals).
     sources = [
-        (name, saros.outputs[name])
-        for name in LOGGED_OUTPUTS
-        if name not in MONITOR_DERIVED_SIGNALS
+        (name, saros.outputs[name]) for name in LOGGED_OUTPUTS if name not in RECORDED_SIGNALS
     ]
     sources.append((MONITOR_RECORD, saros.monitor.GetOutputPort("inputs_record")))
     sources += [(name, sequencer.GetOutputPort(name)) for name in SEQUENCER_OUTPUTS]

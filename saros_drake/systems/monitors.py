@@ -11,7 +11,12 @@ from pydrake.systems.framework import (
     ValueProducer,
 )
 
-from saros_drake.kinematics import attitude_angles_unchecked
+from saros_drake.chain import JointChain
+from saros_drake.kinematics import (
+    attitude_angles_of_rotations,
+    attitude_angles_unchecked,
+    rotations_from_quaternions,
+)
 from saros_drake.model import ChaserHandles
 from saros_drake.signals import SIGNALS
 from saros_drake.systems.leaf import DiscreteLeafSystem
@@ -33,6 +38,10 @@ MONITOR_DERIVED_SIGNALS = {
         "distance_error",
     )
 }
+#: What a log derives from the monitor's ``inputs_record`` after the run:
+#: name -> size, in the column order of :meth:`ChaserMonitor.satellite_signals`
+#: and then :meth:`ChaserMonitor.derived_signals`.
+RECORDED_SIGNALS = {**SATELLITE_SIGNALS, **MONITOR_DERIVED_SIGNALS}
 
 
 class ChaserMonitor(DiscreteLeafSystem):
@@ -40,9 +49,8 @@ class ChaserMonitor(DiscreteLeafSystem):
 
     Input ports:
         body_poses: abstract list of RigidTransform X_WB indexed by BodyIndex
-            (the plant's ``body_poses`` output).
-        body_spatial_velocities: abstract list of SpatialVelocity V_WB_W
-            (the plant's ``body_spatial_velocities`` output).
+            (the plant's ``body_poses`` output), for ``chaser_pose``.
+        plant_state: vector, the plant's state [q; v] (its ``state`` output).
         reaction_forces: abstract list of SpatialForce F_CJc_Jc indexed by
             JointIndex (the plant's ``reaction_forces`` output). Drake's joint
             reaction includes the actuator torque along the joint axis.
@@ -61,18 +69,22 @@ class ChaserMonitor(DiscreteLeafSystem):
             expressed in S, row-major 3×3 (kg·m²).
         end_effector_position_W: vector(3), p_WE (m).
         distance_error: vector(1), |p_WE - p_WT| (m).
-        inputs_record: vector(:attr:`record_size`), what the signals after
-            the first two are computed from, flattened: X_WB as 3×4 [R | p]
-            row-major for each of the chaser's bodies (in ``chaser.bodies``
-            order), the joint-1 reaction F_L0Jc_Jc as (torque, force), and
-            p_WT. A logger records this (one Python call, no arithmetic) and
-            :meth:`derived_signals` turns a whole log of it into the signals
-            at once, with the same code the ports use.
+        inputs_record: vector(:attr:`record_size`), what the signals
+            above are computed from: the chaser's positions in the plant's
+            state (the satellite's quaternion [w x y z] and p_WS, the joint
+            angles), w_WS_W, the joint-1 reaction F_L0Jc_Jc as (torque,
+            force), and p_WT. A logger records this (one Python call, no
+            arithmetic) and :meth:`satellite_signals` and
+            :meth:`derived_signals` turn a whole log of it into the signals
+            at once: the latter with the same code the ports use, the bodies'
+            poses from the plant's joint frames and axes, vectorised over the
+            rows (pydrake's pose list, converted at every sample, cost more
+            than the rest of the record).
 
-    No state. The outputs come from three cache entries (the satellite's
-    attitude and rate; the record; the derived signals), each computed once
-    per change of what it depends on and only when someone asks (a logger, a
-    controller's sample), never at integrator stages.
+    No state. The outputs come from the ports' own caches and one cache
+    entry (the derived signals), each computed once per change of what it
+    depends on and only when someone asks (a logger, a controller's
+    sample), never at integrator stages.
     """
 
     def __init__(self, plant: MultibodyPlant, chaser: ChaserHandles):
@@ -89,6 +101,7 @@ class ChaserMonitor(DiscreteLeafSystem):
         self._default_mass_model = _MassModel(default)
         joint1 = chaser.joints[0]
         self._joint1 = int(joint1.index())
+        self._chain = JointChain(plant, chaser)
         X_L0Jc = joint1.frame_on_child().GetFixedPoseInBodyFrame()
         self._R_L0Jc = X_L0Jc.rotation().matrix()
         self._p_L0Jc = X_L0Jc.translation()
@@ -97,13 +110,16 @@ class ChaserMonitor(DiscreteLeafSystem):
         self._satellite_row = self._bodies.index(self._satellite)
         self._link0_row = self._bodies.index(int(joint1.child_body().index()))
         self._link2_row = self._bodies.index(int(chaser.end_effector.body().index()))
-        self._poses_size = 12 * len(self._bodies)
+        # The record's rows of the plant's state: the positions, then w_WS_W.
+        self._w_rows = self._chain.velocity_rows[:3]
+        self._num_positions = len(self._chain.position_rows)
+        self._state_rows = np.concatenate([self._chain.position_rows, self._w_rows])
 
         self.body_poses_input = self.DeclareAbstractInputPort(
             "body_poses", plant.get_body_poses_output_port().Allocate()
         )
-        self.body_spatial_velocities_input = self.DeclareAbstractInputPort(
-            "body_spatial_velocities", plant.get_body_spatial_velocities_output_port().Allocate()
+        self.plant_state_input = self.DeclareVectorInputPort(
+            "plant_state", plant.num_multibody_states()
         )
         self.reaction_forces_input = self.DeclareAbstractInputPort(
             "reaction_forces", plant.get_reaction_forces_output_port().Allocate()
@@ -113,31 +129,29 @@ class ChaserMonitor(DiscreteLeafSystem):
         def ticket(port):
             return self.input_port_ticket(port.get_index())
 
-        # The satellite's attitude and rate, what the controllers sample
-        # every period, apart from what only a logger asks for (the arm's
-        # load needs the plant's forward dynamics).
-        self._satellite_state = self.DeclareCacheEntry(
-            "satellite attitude angles and rate",
-            ValueProducer(
-                allocate=lambda: AbstractValue.Make(np.zeros(6)),
-                calc=self._calc_satellite_state,
+        # The satellite's pose, which the controllers and the ports below
+        # read from this port's own cache.
+        poses = {ticket(self.body_poses_input)}
+        self._pose = self.DeclareAbstractOutputPort(
+            "chaser_pose",
+            lambda: AbstractValue.Make(RigidTransform()),
+            lambda context, output: output.set_value(
+                self.body_poses_input.Eval(context)[self._satellite]
             ),
-            prerequisites_of_calc={
-                ticket(self.body_poses_input),
-                ticket(self.body_spatial_velocities_input),
-            },
+            prerequisites_of_calc=poses,
         )
-        self._record = self.DeclareCacheEntry(
-            "record of the inputs the derived signals need",
-            ValueProducer(
-                allocate=lambda: AbstractValue.Make(np.zeros(self.record_size)),
-                calc=self._calc_record,
-            ),
-            prerequisites_of_calc={
-                ticket(self.body_poses_input),
-                ticket(self.reaction_forces_input),
-                ticket(self.target_input),
-            },
+        # The record is an output port's own cache (a logger's one Python
+        # call a sample); the derived signals evaluate that port.
+        record_inputs = {
+            ticket(self.plant_state_input),
+            ticket(self.reaction_forces_input),
+            ticket(self.target_input),
+        }
+        self._record = self.DeclareVectorOutputPort(
+            "inputs_record",
+            self.record_size,
+            self._calc_record,
+            prerequisites_of_calc=record_inputs,
         )
         self._derived = self.DeclareCacheEntry(
             "derived signals",
@@ -152,57 +166,57 @@ class ChaserMonitor(DiscreteLeafSystem):
                 ),
             ),
             prerequisites_of_calc={
-                self._record.ticket(),
+                *record_inputs,
                 self.numeric_parameter_ticket(NumericParameterIndex(self._mass_parameter)),
             },
         )
-        self.DeclareAbstractOutputPort(
-            "chaser_pose",
-            lambda: AbstractValue.Make(RigidTransform()),
-            lambda context, output: output.set_value(
-                self.body_poses_input.Eval(context)[self._satellite]
-            ),
-            prerequisites_of_calc={ticket(self.body_poses_input)},
-        )
-        for entry, signals in (
-            (self._satellite_state, SATELLITE_SIGNALS),
-            (self._derived, MONITOR_DERIVED_SIGNALS),
-        ):
-            start = 0
-            for name, width in signals.items():
-                self.DeclareVectorOutputPort(
-                    name,
-                    width,
-                    lambda context, output, entry=entry, rows=slice(start, start + width): (
-                        output.SetFromVector(entry.Eval(context)[rows])
-                    ),
-                    prerequisites_of_calc={entry.ticket()},
-                )
-                start += width
+        # The satellite's attitude and rate, what the controllers sample
+        # every period (the rate), apart from what only a logger asks for
+        # (the arm's load needs the plant's forward dynamics).
         self.DeclareVectorOutputPort(
-            "inputs_record",
-            self.record_size,
-            lambda context, output: output.SetFromVector(self._record.Eval(context)),
-            prerequisites_of_calc={self._record.ticket()},
+            "attitude_angles",
+            SATELLITE_SIGNALS["attitude_angles"],
+            self._calc_attitude_angles,
+            prerequisites_of_calc=poses,
         )
+        self.DeclareVectorOutputPort(
+            "satellite_angular_velocity",
+            SATELLITE_SIGNALS["satellite_angular_velocity"],
+            self._calc_satellite_rate,
+            prerequisites_of_calc={*poses, ticket(self.plant_state_input)},
+        )
+        start = 0
+        for name, width in MONITOR_DERIVED_SIGNALS.items():
+            self.DeclareVectorOutputPort(
+                name,
+                width,
+                lambda context, output, rows=slice(start, start + width): output.SetFromVector(
+                    self._derived.Eval(context)[rows]
+                ),
+                prerequisites_of_calc={self._derived.ticket()},
+            )
+            start += width
 
     @property
     def record_size(self) -> int:
-        """The size of ``inputs_record``: 12 per body, 6, 3."""
-        return self._poses_size + 9
+        """The size of ``inputs_record``: the chaser's positions, 3, 6, 3."""
+        return len(self._state_rows) + 9
 
-    def _calc_satellite_state(self, context, value):
-        R_WS = self.body_poses_input.Eval(context)[self._satellite].rotation().matrix()
-        w_WS_W = self.body_spatial_velocities_input.Eval(context)[self._satellite].rotational()
-        value.set_value(np.concatenate([attitude_angles_unchecked(R_WS), R_WS.T @ w_WS_W]))
+    def _calc_attitude_angles(self, context, output):
+        output.SetFromVector(
+            attitude_angles_unchecked(self._pose.Eval(context).rotation().matrix())
+        )
 
-    def _calc_record(self, context, value):
-        poses = self.body_poses_input.Eval(context)
+    def _calc_satellite_rate(self, context, output):
+        R_WS = self._pose.Eval(context).rotation().matrix()
+        output.SetFromVector(R_WS.T @ self.plant_state_input.Eval(context)[self._w_rows])
+
+    def _calc_record(self, context, output):
         F_L0Jc_Jc = self.reaction_forces_input.Eval(context)[self._joint1]
-        value.set_value(
+        output.SetFromVector(
             np.concatenate(
                 [
-                    np.array([poses[i].GetAsMatrix34() for i in self._bodies]).reshape(-1),
+                    self.plant_state_input.Eval(context)[self._state_rows],
                     F_L0Jc_Jc.rotational(),
                     F_L0Jc_Jc.translational(),
                     self.target_input.Eval(context),
@@ -224,6 +238,16 @@ class ChaserMonitor(DiscreteLeafSystem):
             mass_properties_vector(M_BBo_B)
         )
 
+    def satellite_signals(self, records: np.ndarray) -> np.ndarray:
+        """The first two signals, one row per row of ``records`` (N ×
+        record_size): N × 6 columns in the order of :data:`SATELLITE_SIGNALS`,
+        the values the ports give (to 1e-15) for a whole log at once."""
+        positions = self._num_positions
+        R_WS = rotations_from_quaternions(records[:, :4])
+        w_WS_W = records[:, positions : positions + 3]
+        w_WS_S = (R_WS.transpose(0, 2, 1) @ w_WS_W[:, :, None])[:, :, 0]
+        return np.concatenate([attitude_angles_of_rotations(R_WS), w_WS_S], axis=1)
+
     def derived_signals(
         self, records: np.ndarray, mass_properties: np.ndarray | None = None
     ) -> np.ndarray:
@@ -240,8 +264,8 @@ class ChaserMonitor(DiscreteLeafSystem):
         else:
             model = _MassModel(mass_properties)
         count = len(records)
-        X_WB = records[:, : self._poses_size].reshape(count, -1, 3, 4)
-        tau_Jc, f_Jc = records[:, self._poses_size : -6], records[:, -6:-3]
+        X_WB = self._chain.body_poses(records[:, : self._num_positions])
+        tau_Jc, f_Jc = records[:, -9:-6], records[:, -6:-3]
         p_WT = records[:, -3:]
         R_WS = X_WB[:, self._satellite_row, :, :3]
         p_WS = X_WB[:, self._satellite_row, :, 3]
