@@ -8,7 +8,7 @@ arithmetic. This is that arithmetic, vectorised over the rows: the
 satellite's pose from its quaternion and position, each link's from its
 parent's through its revolute joint, with the joint's frames and axis as
 the given plant defines them (the plant's own poses and velocities agree
-to 1e-15; tests/test_chain.py).
+to 1e-14; tests/test_chain.py).
 """
 
 from __future__ import annotations
