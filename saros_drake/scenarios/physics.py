@@ -27,6 +27,14 @@ def _chaser_model():
     return plant, chaser, JointChain(plant, chaser)
 
 
+def _spatial_inertias(M_BBo_B: list | None) -> list:
+    """The bodies' spatial inertias: ``M_BBo_B``, or by default the model's."""
+    if M_BBo_B is None:
+        _, chaser, _ = _chaser_model()
+        return [body.default_spatial_inertia() for body in chaser.bodies]
+    return M_BBo_B
+
+
 def angular_momenta(states: np.ndarray, M_BBo_B: list | None = None) -> np.ndarray:
     """Each body's angular momentum about W's origin, in W (N·m·s; N ×
     bodies × 3, in ``chaser.bodies`` order, the satellite first), at each
@@ -38,9 +46,8 @@ def angular_momenta(states: np.ndarray, M_BBo_B: list | None = None) -> np.ndarr
 
     Vectorised over the rows (saros_drake.chain): the plant's own spatial
     momentum, a pydrake call per row, cost 1.5-2 % of Simulation 5's run."""
-    _, chaser, chain = _chaser_model()
-    if M_BBo_B is None:
-        M_BBo_B = [body.default_spatial_inertia() for body in chaser.bodies]
+    _, _, chain = _chaser_model()
+    M_BBo_B = _spatial_inertias(M_BBo_B)
     masses = np.array([M.get_mass() for M in M_BBo_B])
     p_BoBcm_B = np.array([M.get_com() for M in M_BBo_B])
     I_BBcm_B = np.array(
@@ -121,9 +128,8 @@ def physics_checks(
         - ``robot_torque_consistency``: the satellite's Euler equation about
           its CoM, I_S α_S + ω_S × I_S ω_S - τ_act,S - τ_robot,S (N·m, in S).
     """
-    _, chaser, chain = _chaser_model()
-    if M_BBo_B is None:
-        M_BBo_B = [body.default_spatial_inertia() for body in chaser.bodies]
+    _, _, chain = _chaser_model()
+    M_BBo_B = _spatial_inertias(M_BBo_B)
     states = log["plant_state"]
     h_B_W = angular_momenta(states, M_BBo_B)
     h_W, h_S_W = h_B_W.sum(axis=1), h_B_W[:, 0]
