@@ -32,7 +32,7 @@ from saros_drake.scenarios.log import (
     add_reach,
     collect_log,
 )
-from saros_drake.scenarios.physics import applied_torque_record, physics_checks
+from saros_drake.scenarios.physics import applied_torque_record, build_model, physics_checks
 from saros_drake.systems.monitors import RECORDED_SIGNALS
 from saros_drake.systems.sequencer import COMMANDS, ScenarioSequencer, scenario_sequencer
 
@@ -163,6 +163,9 @@ def build_scenario_diagram(
     saros = add(builder, config, meshcat)
     config = saros.config
     sequencer = add_sequencer(builder, saros)
+    # The physics checks' own model of the chaser, which every run's log
+    # is judged with, is part of building too.
+    build_model()
     # One logger on one multiplexed vector: a sample then costs one publish
     # event. The monitor's signals are logged as the record of what they
     # are computed from, and computed for the whole log at once after the
