@@ -6,7 +6,6 @@ import functools
 import numpy as np
 
 from saros_drake.chain import JointChain
-from saros_drake.kinematics import rotations_from_quaternions
 from saros_drake.model import make_chaser_plant
 
 #: The checks every run makes of its own physics (see :func:`physics_checks`).
@@ -55,13 +54,18 @@ def angular_momenta(states: np.ndarray, M_BBo_B: list | None = None) -> np.ndarr
     Vectorised over the rows (saros_drake.chain): the plant's own spatial
     momentum, a pydrake call per row, cost 1.5-2 % of Simulation 5's run."""
     _, _, chain = _chaser_model()
-    M_BBo_B = _spatial_inertias(M_BBo_B)
+    X_WB = chain.body_poses(states[:, chain.position_rows])
+    return _body_momenta(chain, X_WB, states, _spatial_inertias(M_BBo_B))
+
+
+def _body_momenta(chain: JointChain, X_WB: np.ndarray, states: np.ndarray, M_BBo_B: list):
+    """:func:`angular_momenta` from the bodies' poses ``X_WB`` of ``states``
+    (``chain.body_poses``), which the caller may need too."""
     masses = np.array([M.get_mass() for M in M_BBo_B])
     p_BoBcm_B = np.array([M.get_com() for M in M_BBo_B])
     I_BBcm_B = np.array(
         [M.Shift(M.get_com()).CalcRotationalInertia().CopyToFullMatrix3() for M in M_BBo_B]
     )
-    X_WB = chain.body_poses(states[:, chain.position_rows])
     w_WB_W, v_WBo_W = chain.body_velocities(X_WB, states[:, chain.velocity_rows])
     R_WB = X_WB[..., :3]
     p_BoBcm_W = (R_WB @ p_BoBcm_B[:, :, None])[..., 0]
@@ -139,7 +143,8 @@ def physics_checks(
     _, _, chain = _chaser_model()
     M_BBo_B = _spatial_inertias(M_BBo_B)
     states = log["plant_state"]
-    h_B_W = angular_momenta(states, M_BBo_B)
+    X_WB = chain.body_poses(states[:, chain.position_rows])
+    h_B_W = _body_momenta(chain, X_WB, states, M_BBo_B)
     h_W, h_S_W = h_B_W.sum(axis=1), h_B_W[:, 0]
     carried = np.linalg.norm(h_S_W, axis=1) + np.linalg.norm(h_W - h_S_W, axis=1)
     scale = max(float(carried.max(initial=0.0)), MOMENTUM_FLOOR)
@@ -155,7 +160,7 @@ def physics_checks(
     # since (3.4e-3 N·m apart in Simulation 5).
     M_SSo_S = M_BBo_B[0]
     I_SScm_S = M_SSo_S.Shift(M_SSo_S.get_com()).CalcRotationalInertia().CopyToFullMatrix3()
-    R_SW = rotations_from_quaternions(states[:, chain.position_rows[:4]]).transpose(0, 2, 1)
+    R_SW = X_WB[:, 0, :, :3].transpose(0, 2, 1)  # the satellite is body 0
     alpha_WS_S = (R_SW @ log["satellite_angular_acceleration_W"][:, :, None])[:, :, 0]
     tau_act_S = (R_SW @ log["actuator_torque_W"][:, :, None])[:, :, 0]
     w_WS_S = log["satellite_angular_velocity"]
