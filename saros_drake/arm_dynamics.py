@@ -49,11 +49,13 @@ class ArmLoadMaps:
 
     def joint_torques(self, theta_ddot, torque_W) -> np.ndarray:
         return (
-            self.joint_inertia @ theta_ddot + self.joint_bias + self.joint_per_torque_W @ torque_W
+            self.joint_inertia.dot(theta_ddot)
+            + self.joint_bias
+            + self.joint_per_torque_W.dot(torque_W)
         )
 
     def reaction_torque_W(self, theta_ddot) -> np.ndarray:
-        return self.reaction_inertia @ theta_ddot + self.reaction_bias
+        return self.reaction_inertia.dot(theta_ddot) + self.reaction_bias
 
 
 class ArmDynamics:
@@ -105,7 +107,7 @@ class ArmDynamics:
         rhs[:, :3] = M[base, joints]
         rhs[:, 3] = C[base]
         rhs[:, 4:] = _TORQUE_ROWS
-        solve = M_tb @ np.linalg.solve(M[base, base], rhs)
+        solve = M_tb.dot(np.linalg.solve(M[base, base], rhs))
         joint_inertia = M[joints, joints] - solve[:, :3]
         joint_bias = C[joints] - solve[:, 3]
 
@@ -116,7 +118,7 @@ class ArmDynamics:
         rhs[:, 3] = C_arm[v]
         # The CoM rows' block is the total mass times the identity (every
         # body moves with the base's translation).
-        reaction = M[w, v] @ (rhs / M[3, 3])
+        reaction = M[w, v].dot(rhs / M[3, 3])
         return ArmLoadMaps(
             joint_inertia,
             joint_bias,

@@ -503,4 +503,4 @@ def target_in_arm_frame(X_WS, p_WT) -> np.ndarray:
 def target_in_arm_frame_unchecked(R_WS: np.ndarray, p_WS: np.ndarray, p_WT: np.ndarray):
     """:func:`target_in_arm_frame` from R_WS, p_WS and p_WT as ndarrays
     known to be valid: no checks, for hot paths."""
-    return R_WS.T @ (p_WT - p_WS) - p_SA
+    return R_WS.T.dot(p_WT - p_WS) - p_SA

@@ -235,7 +235,7 @@ class AttitudePid(DiscreteLeafSystem):
             )
         ]
         R_WS = X_WS.rotation().matrix()
-        value.set_value((demand, error, integral, R_WS, R_WS @ self._saturated(demand)))
+        value.set_value((demand, error, integral, R_WS, R_WS.dot(self._saturated(demand))))
 
     def _calc_feedback_torque_W(self, context, output):
         law = self._law.Eval(context)
@@ -279,7 +279,7 @@ class AttitudePid(DiscreteLeafSystem):
         set_value(self.INTEGRAL, next_integral)
         set_value(self.ENABLED, _ONE)
         set_value(self.TORQUE_S, torque_S)
-        set_value(self.TORQUE_W, R_WS @ torque_S)
+        set_value(self.TORQUE_W, R_WS.dot(torque_S))
 
     def _calc_spatial_force(self, context, output):
         torque_W = context.get_discrete_state(self.TORQUE_W).get_value()

@@ -100,13 +100,13 @@ class GoalDriftFilter:
         rows = np.empty((ORDER + 2, n))
         rows[: ORDER + 1] = np.reshape(state, (ORDER + 1, n))
         rows[ORDER + 1] = drift
-        return np.concatenate([(self._step @ rows).reshape(-1), rows[ORDER + 1]])
+        return np.concatenate([self._step.dot(rows).reshape(-1), rows[ORDER + 1]])
 
     def output(self, state) -> list:
         """c, then c', then c'' (rad, rad/s, rad/s²) of every joint, as
         floats."""
         n = len(state) // (ORDER + 1)
-        return (self._output @ np.reshape(state, (ORDER + 1, n))).reshape(-1).tolist()
+        return self._output.dot(np.reshape(state, (ORDER + 1, n))).reshape(-1).tolist()
 
     def shifted(self, state, shift) -> np.ndarray:
         """The state whose output is that of ``state`` less ``shift`` (per

@@ -445,8 +445,10 @@ class JointTrajectoryGenerator(DiscreteLeafSystem):
     def _calc_plan(self, context) -> _Plan:
         # The hot path of every sample (BUILD_NOTES, "Speed"): each input and
         # state group read once, three-vectors as Python floats where numpy's
-        # per-call cost exceeds the arithmetic, and only the groups that
-        # change are named (the counters and flags rarely do).
+        # per-call cost exceeds the arithmetic, small products as
+        # ndarray.dot (half the cost of numpy 2's `@` on these sizes), and
+        # only the groups that change are named (the counters and flags
+        # rarely do).
         group = context.get_discrete_state().get_value
         (q_index, v_index, a_index, p_AT_index, enabled_index, reachable_index,
          rejected_index, input_index, compensation_index, scale_index,
@@ -604,7 +606,7 @@ class JointTrajectoryGenerator(DiscreteLeafSystem):
         )
         groups.append((input_index, reference_input))
         groups.append((compensation_index, compensation_W))
-        return _Plan(groups, R_WS.T @ compensation_W)
+        return _Plan(groups, R_WS.T.dot(compensation_W))
 
     # ---------------------------------------------------------------- pieces
 
@@ -612,7 +614,7 @@ class JointTrajectoryGenerator(DiscreteLeafSystem):
         """The compensation torque (W) and the reference's input for the
         period from ``start`` to ``end`` (``resting``: both quiet, see
         :meth:`_quiet`)."""
-        position = self._hermite @ np.array([*start, *end])
+        position = self._hermite.dot(np.array([*start, *end]))
         torque = None
         compensation_W = _ZEROS
         # A period that starts and ends at rest (or nearly: the last of the
@@ -629,9 +631,9 @@ class JointTrajectoryGenerator(DiscreteLeafSystem):
             or max(map(abs, feedback_W.tolist())) > _HOLD_TORQUE
         )
         if modelled:
-            theta = self._mid_position @ position
-            theta_dot = self._mid_velocity @ position[1:]
-            maps = self._dynamics.load_maps(X_WS, R_WS @ w_WS_S, theta, theta_dot)
+            theta = self._mid_position.dot(position)
+            theta_dot = self._mid_velocity.dot(position[1:])
+            maps = self._dynamics.load_maps(X_WS, R_WS.dot(w_WS_S), theta, theta_dot)
             if self._cooperative and self._attitude_control_on(context):
                 if self._impulse:
                     # The mean acceleration of the period: its velocity change.
@@ -645,8 +647,8 @@ class JointTrajectoryGenerator(DiscreteLeafSystem):
             if self._servo_feedforward:
                 # τ_ff(τ) = M̃ θ̈_d(τ) + b + K τ_W: its Taylor rows are M̃
                 # times those of θ̈_d, plus the constant.
-                torque = position[2:] @ maps.joint_inertia.T
-                torque[0] += maps.joint_bias + maps.joint_per_torque_W @ torque_W
+                torque = position[2:].dot(maps.joint_inertia.T)
+                torque[0] += maps.joint_bias + maps.joint_per_torque_W.dot(torque_W)
         if torque is None:
             torque = self._zero_torque
         port = self._reference_port

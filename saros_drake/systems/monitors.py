@@ -209,7 +209,7 @@ class ChaserMonitor(DiscreteLeafSystem):
 
     def _calc_satellite_rate(self, context, output):
         R_WS = self._pose.Eval(context).rotation().matrix()
-        output.SetFromVector(R_WS.T @ self.plant_state_input.Eval(context)[self._w_rows])
+        output.SetFromVector(R_WS.T.dot(self.plant_state_input.Eval(context)[self._w_rows]))
 
     def _calc_record(self, context, output):
         F_L0Jc_Jc = self.reaction_forces_input.Eval(context)[self._joint1]
