@@ -39,15 +39,19 @@ class ArmLoadMaps:
     """At one configuration (N·m; torques on the satellite in W):
 
     τ_j = joint_inertia @ θ̈ + joint_bias + joint_per_torque_W @ τ_W and
-    τ_comp,W = reaction_inertia @ θ̈ + reaction_bias."""
+    τ_comp,W = reaction_inertia @ θ̈ + reaction_bias.
 
-    joint_inertia: np.ndarray
-    joint_bias: np.ndarray
-    joint_per_torque_W: np.ndarray
-    reaction_inertia: np.ndarray
-    reaction_bias: np.ndarray
+    A part that :meth:`ArmDynamics.load_maps` was not asked for is None."""
+
+    joint_inertia: np.ndarray | None
+    joint_bias: np.ndarray | None
+    joint_per_torque_W: np.ndarray | None
+    reaction_inertia: np.ndarray | None
+    reaction_bias: np.ndarray | None
 
     def joint_torques(self, theta_ddot, torque_W) -> np.ndarray:
+        if self.joint_inertia is None:
+            raise ValueError("joint_torques: these maps were computed with joints=False")
         return (
             self.joint_inertia.dot(theta_ddot)
             + self.joint_bias
@@ -55,6 +59,8 @@ class ArmLoadMaps:
         )
 
     def reaction_torque_W(self, theta_ddot) -> np.ndarray:
+        if self.reaction_inertia is None:
+            raise ValueError("reaction_torque_W: these maps were computed with reaction=False")
         return self.reaction_inertia.dot(theta_ddot) + self.reaction_bias
 
 
@@ -82,10 +88,19 @@ class ArmDynamics:
         w_WS_W: np.ndarray,
         theta: np.ndarray,
         theta_dot: np.ndarray,
+        *,
+        joints: bool = True,
+        reaction: bool = True,
     ) -> ArmLoadMaps:
         """The maps at satellite pose ``X_WS``, rate ``w_WS_W`` (rad/s, W),
         joint angles and rates (rad, rad/s). The CoM velocity does not enter
-        (no gravity, no external force: Galilean invariance)."""
+        (no gravity, no external force: Galilean invariance).
+
+        ``joints`` and ``reaction`` choose the parts computed (one left out
+        is None): the servo's feed-forward needs only the first, the
+        attitude compensation only the second, and this runs at the
+        generator's samples (the reaction alone costs a second bias term;
+        BUILD_NOTES, "Speed")."""
         plant, context = self._plant, self._context
         plant.SetPositions(
             context,
@@ -94,35 +109,36 @@ class ArmDynamics:
         plant.SetVelocities(context, np.concatenate([w_WS_W, np.zeros(3), theta_dot]))
         M = plant.CalcMassMatrix(context)
         C = plant.CalcBiasTerm(context)
-        # The rigid ensemble's own gyroscopic term: the arm at rest relative
-        # to the satellite. What is left of C is the arm's motion.
-        plant.SetVelocities(context, np.concatenate([w_WS_W, np.zeros(6)]))
-        C_arm = C - plant.CalcBiasTerm(context)
-
-        # Base rows: M_bb v̇_b + M_bθ θ̈ + C_b = [τ_W; 0] give v̇_b from θ̈ and
-        # τ_W; the joint rows then give τ_j.
-        base, joints = slice(0, 6), slice(6, 9)
-        M_tb = M[joints, base]
-        rhs = np.empty((6, 7))
-        rhs[:, :3] = M[base, joints]
-        rhs[:, 3] = C[base]
-        rhs[:, 4:] = _TORQUE_ROWS
-        solve = M_tb.dot(np.linalg.solve(M[base, base], rhs))
-        joint_inertia = M[joints, joints] - solve[:, :3]
-        joint_bias = C[joints] - solve[:, 3]
-
-        # The reaction to cancel: ẇ = 0, the CoM free (a from its rows).
-        w, v = slice(0, 3), slice(3, 6)
-        rhs = np.empty((3, 4))
-        rhs[:, :3] = M[v, joints]
-        rhs[:, 3] = C_arm[v]
-        # The CoM rows' block is the total mass times the identity (every
-        # body moves with the base's translation).
-        reaction = M[w, v].dot(rhs / M[3, 3])
+        joint_inertia = joint_bias = joint_per_torque_W = None
+        reaction_inertia = reaction_bias = None
+        if joints:
+            # Base rows: M_bb v̇_b + M_bθ θ̈ + C_b = [τ_W; 0] give v̇_b from θ̈
+            # and τ_W; the joint rows then give τ_j.
+            base, arm = slice(0, 6), slice(6, 9)
+            M_tb = M[arm, base]
+            rhs = np.empty((6, 7))
+            rhs[:, :3] = M[base, arm]
+            rhs[:, 3] = C[base]
+            rhs[:, 4:] = _TORQUE_ROWS
+            solve = M_tb.dot(np.linalg.solve(M[base, base], rhs))
+            joint_inertia = M[arm, arm] - solve[:, :3]
+            joint_bias = C[arm] - solve[:, 3]
+            joint_per_torque_W = solve[:, 4:]
+        if reaction:
+            # The rigid ensemble's own gyroscopic term: the arm at rest
+            # relative to the satellite. What is left of C is the arm's motion.
+            plant.SetVelocities(context, np.concatenate([w_WS_W, np.zeros(6)]))
+            C_arm = C - plant.CalcBiasTerm(context)
+            # The reaction to cancel: ẇ = 0, the CoM free (a from its rows).
+            w, v, arm = slice(0, 3), slice(3, 6), slice(6, 9)
+            rhs = np.empty((3, 4))
+            rhs[:, :3] = M[v, arm]
+            rhs[:, 3] = C_arm[v]
+            # The CoM rows' block is the total mass times the identity
+            # (every body moves with the base's translation).
+            rows = M[w, v].dot(rhs / M[3, 3])
+            reaction_inertia = M[w, arm] - rows[:, :3]
+            reaction_bias = C_arm[w] - rows[:, 3]
         return ArmLoadMaps(
-            joint_inertia,
-            joint_bias,
-            solve[:, 4:],
-            M[w, joints] - reaction[:, :3],
-            C_arm[w] - reaction[:, 3],
+            joint_inertia, joint_bias, joint_per_torque_W, reaction_inertia, reaction_bias
         )

@@ -481,7 +481,7 @@ class JointTrajectoryGenerator(DiscreteLeafSystem):
         move_state = (move[:3], move[3:6], move[6:])
         move_goal = group(move_goal_index)
         correction = group(correction_index)
-        correcting = bool(correction.any())  # the low-pass holds an offset
+        correcting = any(correction.tolist())  # the low-pass holds an offset
         plan = group(plan_index)
         plan_state = None  # the move's plan after this period (None: none)
         scale = previous_scale = group(scale_index)[0]
@@ -606,7 +606,9 @@ class JointTrajectoryGenerator(DiscreteLeafSystem):
         )
         groups.append((input_index, reference_input))
         groups.append((compensation_index, compensation_W))
-        return _Plan(groups, R_WS.T.dot(compensation_W))
+        # Without compensation (no cooperative reach) nothing to rotate.
+        compensation_S = _ZEROS if compensation_W is _ZEROS else R_WS.T.dot(compensation_W)
+        return _Plan(groups, compensation_S)
 
     # ---------------------------------------------------------------- pieces
 
@@ -630,11 +632,20 @@ class JointTrajectoryGenerator(DiscreteLeafSystem):
             or max(map(abs, w_WS_S.tolist())) > _HOLD_RATE
             or max(map(abs, feedback_W.tolist())) > _HOLD_TORQUE
         )
-        if modelled:
+        compensating = modelled and self._cooperative and self._attitude_control_on(context)
+        if modelled and (compensating or self._servo_feedforward):
             theta = self._mid_position.dot(position)
             theta_dot = self._mid_velocity.dot(position[1:])
-            maps = self._dynamics.load_maps(X_WS, R_WS.dot(w_WS_S), theta, theta_dot)
-            if self._cooperative and self._attitude_control_on(context):
+            # Only the parts this period uses (each costs model calls).
+            maps = self._dynamics.load_maps(
+                X_WS,
+                R_WS.dot(w_WS_S),
+                theta,
+                theta_dot,
+                joints=self._servo_feedforward,
+                reaction=compensating,
+            )
+            if compensating:
                 if self._impulse:
                     # The mean acceleration of the period: its velocity change.
                     theta_ddot = (end[1] - start[1]) / self._period
@@ -761,7 +772,7 @@ class JointTrajectoryGenerator(DiscreteLeafSystem):
         peak = np.zeros(3)
         for t in np.linspace(0.0, move.duration, _BUDGET_SAMPLES):
             theta, theta_dot, theta_ddot = (np.array(x) for x in move.at_time(t))
-            maps = self._dynamics.load_maps(X_WS, np.zeros(3), theta, theta_dot)
+            maps = self._dynamics.load_maps(X_WS, np.zeros(3), theta, theta_dot, joints=False)
             peak = np.maximum(peak, np.abs(R_SW @ maps.reaction_torque_W(theta_ddot)))
         worst = float(np.max(peak / self._torque_budget))
         return 1.0 if worst <= 1.0 else 1.0 / math.sqrt(worst)
@@ -773,7 +784,9 @@ class JointTrajectoryGenerator(DiscreteLeafSystem):
         p_WT = self._target_port.Eval(context)
         rotation = X_WS.rotation()
         p_WS = X_WS.translation()
-        if not math.isfinite(p_WT.sum() + R_WS.sum() + p_WS.sum()):
+        # One sum of all: non-finite if any is (Python's sum on lists:
+        # cheaper than three numpy reductions).
+        if not math.isfinite(sum(p_WT.tolist()) + sum(R_WS.ravel().tolist()) + sum(p_WS.tolist())):
             return None
         # RᵀR = I within the tolerance (Drake's InvertAndCompose is Rᵀ R).
         if not rotation.InvertAndCompose(rotation).IsNearlyIdentity(ORTHONORMAL_TOLERANCE):

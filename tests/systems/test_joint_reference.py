@@ -151,6 +151,31 @@ def test_arm_load_maps_agree_with_drake_forward_dynamics(seed):
     np.testing.assert_allclose(rest.reaction_torque_W(np.zeros(3)), 0.0, atol=1e-13)
 
 
+def test_arm_load_maps_parts_are_the_whole_maps_parts():
+    """Asked for one part, the maps hold exactly that part of the whole (the
+    same arithmetic), and the other part's use says which flag left it out."""
+    model = ArmDynamics()
+    args = (
+        RigidTransform(RollPitchYaw(0.2, -0.1, 0.4), [0.5, 0.0, -1.0]),
+        np.array([0.02, -0.01, 0.03]),
+        np.array([0.4, 0.7, 1.1]),
+        np.array([0.03, 0.05, -0.02]),
+    )
+    whole = model.load_maps(*args)
+    joints = model.load_maps(*args, reaction=False)
+    reaction = model.load_maps(*args, joints=False)
+    for name in ("joint_inertia", "joint_bias", "joint_per_torque_W"):
+        np.testing.assert_array_equal(getattr(joints, name), getattr(whole, name))
+        assert getattr(reaction, name) is None
+    for name in ("reaction_inertia", "reaction_bias"):
+        np.testing.assert_array_equal(getattr(reaction, name), getattr(whole, name))
+        assert getattr(joints, name) is None
+    with pytest.raises(ValueError, match="reaction=False"):
+        joints.reaction_torque_W(np.zeros(3))
+    with pytest.raises(ValueError, match="joints=False"):
+        reaction.joint_torques(np.zeros(3), np.zeros(3))
+
+
 def test_model_error_scales_the_model_and_nothing_else():
     X_WS = RigidTransform(RollPitchYaw(0.1, 0.2, 0.3), [0.0, 0.0, 0.0])
     args = (
