@@ -109,12 +109,13 @@ class ArmDynamics:
         plant.SetVelocities(context, np.concatenate([w_WS_W, np.zeros(3), theta_dot]))
         M = plant.CalcMassMatrix(context)
         C = plant.CalcBiasTerm(context)
+        # Rows and columns of [w; v] (the base) and θ (the arm).
+        w, v, base, arm = slice(0, 3), slice(3, 6), slice(0, 6), slice(6, 9)
         joint_inertia = joint_bias = joint_per_torque_W = None
         reaction_inertia = reaction_bias = None
         if joints:
             # Base rows: M_bb v̇_b + M_bθ θ̈ + C_b = [τ_W; 0] give v̇_b from θ̈
             # and τ_W; the joint rows then give τ_j.
-            base, arm = slice(0, 6), slice(6, 9)
             M_tb = M[arm, base]
             rhs = np.empty((6, 7))
             rhs[:, :3] = M[base, arm]
@@ -130,7 +131,6 @@ class ArmDynamics:
             plant.SetVelocities(context, np.concatenate([w_WS_W, np.zeros(6)]))
             C_arm = C - plant.CalcBiasTerm(context)
             # The reaction to cancel: ẇ = 0, the CoM free (a from its rows).
-            w, v, arm = slice(0, 3), slice(3, 6), slice(6, 9)
             rhs = np.empty((3, 4))
             rhs[:, :3] = M[v, arm]
             rhs[:, 3] = C_arm[v]
