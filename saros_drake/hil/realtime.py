@@ -159,6 +159,25 @@ class DeadlineMonitor:
                 f"(limit {self.abort_after})"
             )
 
+    def stall_aborts(self, cycle: int, slots: int, carried: int) -> bool:
+        """Under the abort policy, whether a stall that let ``slots`` slots
+        pass unsent from ``cycle`` on, after ``carried`` consecutive misses,
+        already reaches the limit. The run then stops there, its last word
+        the state of ``cycle``, instead of catching up first: KUKA RSI has
+        dropped the connection by then, and the datagram after a catch-up
+        would be a jump of the arm's state by ``slots`` periods (a stall of
+        1.6 s on a busy host once sent one 2.7 s ahead before aborting).
+        The loop counts the slots as missed; this records the reason."""
+        if self.policy != "abort" or carried + slots < self.abort_after:
+            return False
+        self.consecutive_misses = carried + slots
+        self.abort_reason = (
+            f"{self.consecutive_misses} consecutive deadline misses at cycle {cycle} "
+            f"(limit {self.abort_after}), a stall of {slots * self.period:.3f} s: "
+            "stopped there, not caught up"
+        )
+        return True
+
     def computed(self, seconds: float) -> None:
         """Records the loop's work on one cycle (``TimingSummary.compute_p50``)."""
         self.compute.append(seconds)
@@ -327,7 +346,12 @@ def _run_cycles(
             # More than a period late: this slot and those that passed are
             # skipped. Catch up to the next slot still ahead of the clock
             # (again, if catching up took that long) and send there, on time.
-            skip_to = min(math.floor((now - start) / period) + 1, last_cycle)
+            passed = math.floor((now - start) / period) + 1  # slots up to now's
+            carried = monitor.consecutive_misses + missed
+            if monitor.stall_aborts(cycle, min(passed, last_cycle + 1) - cycle, carried):
+                missed += min(passed, last_cycle + 1) - cycle
+                break
+            skip_to = min(passed, last_cycle)
             missed += skip_to - cycle
             cycle = skip_to
             sim_time = cycle * period
@@ -336,6 +360,14 @@ def _run_cycles(
             now = clock()
             compute += now - began
             deadline = start + sim_time
+        if monitor.should_abort:
+            # Stopped at a stall (DeadlineMonitor.stall_aborts): the last
+            # word is this cycle's state; its slot and those passed are
+            # counted as missed.
+            if link_flags is not None:
+                link_flags.flags = Status.ABORTING
+            publish()
+            break
         if missed:
             now = wait_until(deadline - lead, clock=clock, sleep=sleep)
         if len(recent) == BURST_LIMIT and now - recent[0] < BURST_WINDOW:
@@ -462,15 +494,31 @@ def _run_ahead(
         if stall is not None:
             stall(cycle)
         now = clock()
+        reached = cycle  # the last slot the run reached (sent or missed)
+        # The reports run a cycle or two behind: the misses before this slot
+        # are known only when every slot before it was reported.
+        known = monitor.consecutive_misses if last_sent == cycle - 1 else 0
+        first = cycle
         while now - (start + sim_time) > period and cycle < last_cycle:
             # Too late for its slot (a stall): skip to the next slot still
             # ahead of the clock (again, if catching up took that long).
-            cycle = min(math.floor((now - start) / period) + 1, last_cycle)
+            passed = math.floor((now - start) / period) + 1  # slots up to now's
+            carried = known + cycle - first  # and those skipped just now
+            if monitor.stall_aborts(cycle, min(passed, last_cycle + 1) - cycle, carried):
+                reached = min(passed - 1, last_cycle)
+                break
+            cycle = min(passed, last_cycle)
             sim_time = cycle * period
             advance(sim_time)
             caught_up = clock()
             compute += caught_up - now
             now = caught_up
+        if monitor.should_abort:
+            # Stopped at a stall (DeadlineMonitor.stall_aborts): the last
+            # word below is this cycle's state.
+            stopped = True
+            break
+        reached = cycle
         if link_flags is not None:
             link_flags.flags = Status(0)  # the sender sets DEADLINE_MISSED
         sender.plan(cycle, start + sim_time)
@@ -491,8 +539,9 @@ def _run_ahead(
         publish()
     sender.wait_reports(clock() + (ahead + 2) * period + 1.0)
     observe_sent()
-    # The slots after the last one sent, up to the last one handed over,
-    # that the sender dropped or the final word superseded.
-    monitor.unsent(min(cycle, last_cycle) - last_sent)
+    # The slots after the last one sent, up to the last one handed over (or
+    # passed in a stall the run stopped at), that the sender dropped or the
+    # final word superseded.
+    monitor.unsent(max(reached, min(cycle, last_cycle)) - last_sent)
     wall_time = clock() - start
     return monitor.summary(sim_time=min(cycle, last_cycle) * period, wall_time=wall_time)

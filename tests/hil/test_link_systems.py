@@ -419,6 +419,50 @@ def test_abort_policy_stops_after_consecutive_misses():
     assert summary.cycles_sent <= 103  # stopped right after the stall (plus the last word)
 
 
+@pytest.mark.parametrize("loop", ["paced", "ahead"])
+def test_a_stall_past_the_abort_limit_stops_there_without_catching_up(loop):
+    """A stall of 0.5 s at cycle 100 under "abort" after 10: the run stops
+    at that cycle, its last word (ABORTING) that cycle's state, instead of
+    simulating 0.5 s ahead to send one datagram that jumps the arm's state
+    by more than 120 periods and aborting after it (what a stall of 1.6 s
+    on a busy VM did); the slots the stall passed are counted as missed."""
+    clock = FakeClock()
+    advanced, words = [], []
+    flags = LinkFlags()
+
+    def advance(t):
+        advanced.append(t)
+        clock.now += 0.3e-3
+
+    def stall(cycle):
+        if cycle == 100:
+            clock.now += 0.5
+
+    monitor = DeadlineMonitor(PERIOD, PERIOD, "abort", 10)
+    options = {"link_flags": flags, "clock": clock, "sleep": clock.sleep, "stall": stall}
+    sender = FakeAheadSender(clock)
+
+    def publish():
+        words.append((advanced[-1], flags.flags))
+        if loop == "ahead":
+            sender.publish()
+
+    if loop == "paced":
+        summary = run_paced(advance, publish, 2.0, monitor, **options)
+    else:
+        summary = run_ahead(advance, publish, 2.0, monitor, sender, **options)
+    assert summary.aborted and "stopped there, not caught up" in summary.abort_reason
+    assert max(advanced) == pytest.approx(100 * PERIOD)  # never simulated past it
+    assert words[-1] == (pytest.approx(100 * PERIOD), Status.ABORTING)
+    assert summary.sim_time == pytest.approx(100 * PERIOD)
+    np.testing.assert_array_equal(monitor.record.as_arrays()["cycle"], np.arange(100))
+    # 100 sent, then missed: slot 100 and those whose deadlines the 0.5 s
+    # passed. The paced loop computes slot 100 one period before its
+    # deadline, the ahead loop two: one slot fewer.
+    passed = 225 if loop == "paced" else 224
+    assert summary.cycles_sent == 100 and summary.cycles_missed == passed - 100
+
+
 def test_a_last_slot_the_burst_guard_skips_is_counted():
     # Cycle 494's publish takes 5 ms (a descheduled sender): 494 and 495 go
     # out together, so the last slot, 500, would be the seventh send within

@@ -96,15 +96,18 @@ def test_a_far_ahead_frame_costs_o1_and_never_moves_the_window():
             assert judge(state, rules, _frame(state.newest + 1), PEER, 0.0, WALL) is None
     grown = (resource.getrusage(resource.RUSAGE_SELF).ru_maxrss - rss) / 1024
     p99, slowest = np.percentile(took, 99), max(took)
+    slow = sum(t > 5e-3 for t in took)
     print(
-        f"\nfar-ahead frames judged in p99 {p99 * 1e6:.0f} µs, slowest {slowest * 1e6:.0f} µs, "
-        f"max RSS +{grown:.1f} MB"
+        f"\nfar-ahead frames judged in p99 {p99 * 1e6:.0f} µs, slowest {slowest * 1e6:.0f} µs "
+        f"({slow} over 5 ms), max RSS +{grown:.1f} MB"
     )
     assert counts == {"accepted": 0, "sequence_jump": 10_000}
     assert state.newest == 99 + 1000 and state.lost == 0 and state.resynchronized == 0
     # O(1): each frame as cheap as any other (the bug cost 173 ms and 267 MB
-    # for one); the slowest of 10,000 may be a preemption of a busy machine.
-    assert p99 < 5e-4 and slowest < 0.05 and grown < 20
+    # for one). A few of 10,000 may be slow by a preemption of a busy
+    # machine, or by this VM stealing its core for up to 1.5 s: they are
+    # counted, not the slowest one's time judged.
+    assert p99 < 5e-4 and slow <= 10 and grown < 20
 
 
 def test_a_restarted_facility_is_followed_after_three_consecutive_frames():
