@@ -494,7 +494,6 @@ def _run_ahead(
         if stall is not None:
             stall(cycle)
         now = clock()
-        reached = cycle  # the last slot the run reached (sent or missed)
         # The reports run a cycle or two behind: the misses before this slot
         # are known only when every slot before it was reported.
         known = monitor.consecutive_misses if last_sent == cycle - 1 else 0
@@ -518,7 +517,7 @@ def _run_ahead(
             # word below is this cycle's state.
             stopped = True
             break
-        reached = cycle
+        reached = cycle  # the last slot the run reached (sent or missed)
         if link_flags is not None:
             link_flags.flags = Status(0)  # the sender sets DEADLINE_MISSED
         sender.plan(cycle, start + sim_time)
