@@ -332,6 +332,13 @@ def _run_cycles(
     cycle = 0
     missed = 0
     lead = 0.0
+
+    def say_aborting():
+        # Tell the facility before going quiet: one last datagram, flagged.
+        if link_flags is not None:
+            link_flags.flags = Status.ABORTING
+        publish()
+
     while cycle <= last_cycle:
         sim_time = cycle * period
         began = clock()
@@ -347,9 +354,9 @@ def _run_cycles(
             # skipped. Catch up to the next slot still ahead of the clock
             # (again, if catching up took that long) and send there, on time.
             passed = math.floor((now - start) / period) + 1  # slots up to now's
-            carried = monitor.consecutive_misses + missed
-            if monitor.stall_aborts(cycle, min(passed, last_cycle + 1) - cycle, carried):
-                missed += min(passed, last_cycle + 1) - cycle
+            slots = min(passed, last_cycle + 1) - cycle
+            if monitor.stall_aborts(cycle, slots, monitor.consecutive_misses + missed):
+                missed += slots
                 break
             skip_to = min(passed, last_cycle)
             missed += skip_to - cycle
@@ -364,9 +371,7 @@ def _run_cycles(
             # Stopped at a stall (DeadlineMonitor.stall_aborts): the last
             # word is this cycle's state; its slot and those passed are
             # counted as missed.
-            if link_flags is not None:
-                link_flags.flags = Status.ABORTING
-            publish()
+            say_aborting()
             break
         if missed:
             now = wait_until(deadline - lead, clock=clock, sleep=sleep)
@@ -390,10 +395,7 @@ def _run_cycles(
         monitor.observe(cycle, sim_time, deadline - start, sent - start, missed)
         missed = 0
         if monitor.should_abort or (stop is not None and stop()):
-            # Tell the facility before going quiet: one last datagram, flagged.
-            if link_flags is not None:
-                link_flags.flags = Status.ABORTING
-            publish()
+            say_aborting()
             break
         cycle += 1
     # A last slot skipped by the burst guard has no later cycle to report it.
