@@ -26,6 +26,7 @@ from saros_drake.cli_common import (
     EXIT_OK,
     EXIT_SIGNAL_BASE,
     FORCE_HELP,
+    SET_HELP,
     Interruption,
     ProgressBar,
     exit_code_of,
@@ -137,9 +138,7 @@ def _add_run(commands) -> None:
         action="append",
         dest="overrides",
         metavar="PATH=VALUE",
-        help="override a field of the scenario by its dotted path, VALUE in YAML "
-        "(repeatable): --set attitude_control.kp=[50,50,50] --set "
-        "scenario.criteria[0].threshold=2e-3; 'saros show' lists every field",
+        help=SET_HELP,
     )
     run.add_argument(
         "--format",

@@ -180,6 +180,13 @@ FORCE_HELP = (
     "(a folder holding anything else is refused)"
 )
 
+#: ``saros run`` and ``saros hil`` take the same overrides.
+SET_HELP = (
+    "override a field of the scenario by its dotted path, VALUE in YAML "
+    "(repeatable): --set attitude_control.kp=[50,50,50] --set "
+    "scenario.criteria[0].threshold=2e-3; 'saros show' lists every field"
+)
+
 
 def print_judgement(result) -> None:
     """A FATAL line if the run stopped early, then every criterion, with its

@@ -11,6 +11,7 @@ from saros_drake.cli_common import (
     EXIT_BAD_INPUT,
     EXIT_CRITERIA_FAILED,
     FORCE_HELP,
+    SET_HELP,
     Interruption,
     exit_code_of,
     print_judgement,
@@ -84,6 +85,13 @@ def add_hil(commands) -> None:
         help="stop after S simulated seconds (default: the scenario's)",
     )
     hil.add_argument(
+        "--set",
+        action="append",
+        dest="overrides",
+        metavar="PATH=VALUE",
+        help=SET_HELP + " (hil.miss_policy=warn: a run of deadline misses does not abort)",
+    )
+    hil.add_argument(
         "--out",
         metavar="DIR",
         help="output directory, a new one (default: runs/hil-<scenario>-<timestamp>/)",
@@ -95,7 +103,7 @@ def add_hil(commands) -> None:
 
 @stopped_by_signals
 def _hil(args, interruption: Interruption) -> int:
-    from saros_drake.config import ConfigError
+    from saros_drake.config import ConfigError, apply_overrides
     from saros_drake.hil.diagram import HilLink
     from saros_drake.hil.record import RECORD_FILE
     from saros_drake.hil.run import (
@@ -107,12 +115,16 @@ def _hil(args, interruption: Interruption) -> int:
     )
     from saros_drake.outputs.protocol import ProtocolExtras
     from saros_drake.outputs.run_files import write_run_files
+    from saros_drake.scenarios import resolve_scenario
 
     # Everything is checked before anything is sent: the scenario, each
     # option (named in the error); the link's addresses are resolved and
     # its sockets bound; then the output folder is made.
     try:
-        config = hil_config(args.scenario, duration=args.duration)
+        config = resolve_scenario(args.scenario)
+        if args.overrides:
+            config = apply_overrides(config, args.overrides)
+        config = hil_config(config, duration=args.duration)
     except ConfigError as error:
         print(f"saros hil: error: {error}", file=sys.stderr)
         return EXIT_BAD_INPUT

@@ -39,6 +39,10 @@ HIL_CASES = [
     (["hil", "--epos", "SINK", "--duration", "0"], "--duration"),
     (["hil", "--epos", "SINK", "--duration", "soon"], "--duration"),
     (["hil", "--epos", "SINK", "--out", "NO_DIR"], "--out"),
+    (["hil", "--epos", "SINK", "--set", "hil.miss_policy=never"], "hil.miss_policy"),
+    (["hil", "--epos", "SINK", "--set", "hil.abort_after_misses=0"], "hil.abort_after_misses"),
+    (["hil", "--epos", "SINK", "--set", "hil.no_such_key=1"], "no_such_key"),
+    (["hil", "--epos", "SINK", "--set", "hil.rate"], "--set"),
     (["hil", "--epos", "SINK", "--bogus"], "--bogus"),
 ]
 MOCK_CASES = [
