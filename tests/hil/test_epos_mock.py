@@ -932,7 +932,9 @@ def test_run_mock_stops_after_its_duration():
         server.close()
     # The lower bound is the duration; the upper one only a hang guard.
     assert stats.stopped_by == "duration" and 0.1 <= elapsed < 10.0
-    assert stats.target_states == 10  # ticks at 0, 10, ..., 90 ms
+    # Ticks at 0, 10, ..., 90 ms (one fewer if a stall ran the last past the
+    # end, missed ones counted).
+    assert 9 <= stats.target_states + stats.missed_ticks <= 10
     assert stats.received == 0 and not stats.robot_valid
 
 

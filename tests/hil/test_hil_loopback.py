@@ -55,12 +55,18 @@ def _reach_config(duration: float):
 
 
 def _assert_kept_pace(timing) -> None:
-    """The run took as long as it simulated, never less: its wall time ends
-    after its last cycle, which a busy host may send late (a 1.6 s run once
-    ended 3.7 ms late: a real-time factor of 0.9977). The factor itself is
-    `saros bench hil`'s figure."""
+    """The run took as long as it simulated, never less, and ended within 50
+    ms of its last slot (a 1.6 s run once ended 3.7 ms late: a real-time
+    factor of 0.9977), but for what the host took: the slots its stalls
+    passed (each skipped, a period each) and the lateness of a datagram it
+    held back (the last slot is never skipped). In CI, beside other work, a
+    1.6 s run missed 203 of 401 slots (0.81 s of stalls) and ended 0.33 s
+    late. That a stall is skipped and the run ends on its last slot is
+    judged with a fake clock (tests/hil/test_link_systems.py), the factor
+    itself by `saros bench hil`."""
     assert timing.sim_time <= timing.wall_time + 1e-3
-    assert timing.wall_time - timing.sim_time < 0.05, timing
+    stalled = timing.cycles_missed * timing.period + max(0.0, timing.lateness_max)
+    assert timing.wall_time - timing.sim_time < 0.05 + stalled, timing
 
 
 def _rows(path: Path) -> list[dict[str, str]]:
@@ -226,15 +232,23 @@ def test_sigint_stops_a_hil_run_at_the_next_cycle_with_its_files(tmp_path, saros
     and the exit code is 130."""
     mock = epos_mock()
     out = tmp_path / "run"
+    # The signal's, not a stall's: a run of misses on a busy host would
+    # abort the run (exit 3) before it came.
     hil = subprocess.Popen(
-        [*saros, "hil", "test6", "--epos", mock.epos, "--out", str(out), "--no-replay"],
+        [*saros, "hil", "test6", "--epos", mock.epos, "--out", str(out), "--no-replay"]
+        + ["--set", "hil.miss_policy=warn"],
         cwd=tmp_path,
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
     )
     try:
-        time.sleep(4.0)  # well into the run (building and opening take ~1 s)
+        # The output folder is made once the link is open, just before the
+        # run is built (~1 s, 1.8 s on a slow VM) and started.
+        waited = time.monotonic() + 60.0
+        while not out.exists() and hil.poll() is None and time.monotonic() < waited:
+            time.sleep(0.05)
+        time.sleep(3.0)  # well into the run
         hil.send_signal(signal.SIGINT)
         stdout, stderr = hil.communicate(timeout=60)
     finally:
@@ -245,7 +259,7 @@ def test_sigint_stops_a_hil_run_at_the_next_cycle_with_its_files(tmp_path, saros
     assert "Traceback" not in stderr
     protocol = (out / "protocol.md").read_text()
     reached = float(re.search(r"\*\*Run:\*\* INTERRUPTED at t = ([0-9.]+) s of 90 s", protocol)[1])
-    assert 0.5 < reached < 20.0
+    assert 0.0 < reached < 20.0
     assert np.load(out / "log.npz")["time"][-1] == pytest.approx(reached, abs=0.2)
     for name in ("timing.csv", RECORD_FILE, "log.csv"):
         assert (out / name).stat().st_size > 0, name
@@ -351,7 +365,9 @@ def test_no_facility_is_reported_at_once_and_the_run_does_not_pass():
     lines = stream.getvalue().splitlines()
     assert len(lines) == 1 and "OPEN LOOP" in lines[0] and "nothing arrived on" in lines[0]
     print(f"\nopen loop reported {stream.times[0] - started[0]:.3f} s after the start")
-    assert 1.0 <= stream.times[0] - started[0] <= 1.3
+    # As late again as the host stalled the loop (the slots it skipped).
+    stalled = hil.timing.cycles_missed * hil.timing.period
+    assert 1.0 <= stream.times[0] - started[0] <= 1.3 + stalled
     # The run never had facility data: it does not pass.
     assert "no target state from the facility" in hil.result.error
     assert not hil.result.passed
@@ -371,6 +387,9 @@ def test_saros_hil_without_a_facility_says_so_and_exits_1(tmp_path, saros):
             "--out",
             str(out),
             "--no-replay",
+            # Open loop's exit code, not a stall's (3, a run of misses).
+            "--set",
+            "hil.miss_policy=warn",
         ],
         capture_output=True,
         text=True,
@@ -383,6 +402,7 @@ def test_saros_hil_without_a_facility_says_so_and_exits_1(tmp_path, saros):
     assert "FATAL" in run.stdout and "ran open loop" in run.stdout
     protocol = (out / "protocol.md").read_text()
     assert "OPEN LOOP" in protocol and "[x] Fail" in protocol
+    assert "\n  miss_policy: warn\n" in protocol  # the --set, in the run's scenario
 
 
 def test_a_200_ms_stall_is_skipped_without_a_burst(epos_mock):
@@ -650,11 +670,13 @@ def test_with_a_key_the_loop_closes_and_forgeries_are_counted(epos_mock, tmp_pat
     key_file.write_text("0123456789abcdef" * 4 + "\n")
     script = tmp_path / "forger.py"
     script.write_text(_FORGER)
-    mock = epos_mock("--rate", "100", "--duration", "2.0", "--key-file", str(key_file))
+    # The emulator stops 1 s before the run ends (so every state it sent
+    # arrived while the run listened); its 3 s leave 2.5 s to build the run.
+    mock = epos_mock("--rate", "100", "--duration", "3.0", "--key-file", str(key_file))
     # Any port of 127.0.0.1 is let through the address check, so that the
     # forgeries meet the signature check.
     config, link = _open(
-        _reach_config(3.0),
+        _reach_config(4.0),
         io.StringIO(),
         epos_address=mock.epos,
         peer="127.0.0.1",

@@ -530,6 +530,46 @@ class FakeAheadSender:
         return sent
 
 
+@pytest.mark.parametrize("loop", ["paced", "ahead"])
+def test_after_a_stall_the_run_is_back_on_its_slots_and_ends_on_time(loop):
+    """A stall of 0.2 s at cycle 100, under "warn": the slots it passed are
+    skipped, so the cycles after it go out on their own slots and the run
+    ends when its last slot comes, not 0.2 s later (a loop that sent every
+    cycle, late, would). This is what the loopback tests cannot judge on a
+    busy host, whose own stalls make any run end late."""
+    clock = FakeClock()
+    sender = FakeAheadSender(clock)
+    sends = []
+
+    def advance(t):
+        clock.now += 0.3e-3
+
+    def publish():
+        sends.append(clock())
+        if loop == "ahead":
+            sender.publish()
+
+    def stall(cycle):
+        if cycle == 100:
+            clock.now += 0.2
+
+    monitor = DeadlineMonitor(PERIOD, PERIOD, "warn", 25)
+    options = {"clock": clock, "sleep": clock.sleep, "stall": stall}
+    if loop == "paced":
+        summary = run_paced(advance, publish, 2.0, monitor, **options)
+    else:
+        summary = run_ahead(advance, publish, 2.0, monitor, sender, **options)
+    assert summary.cycles_sent + summary.cycles_missed == 501
+    assert 49 <= summary.cycles_missed <= 51
+    assert summary.sim_time == pytest.approx(2.0)
+    # (The fake sender reports a datagram as it is handed over, before its
+    # slot: the ahead loop's run may end a period or two early here.)
+    assert abs(summary.wall_time - summary.sim_time) < 2 * PERIOD
+    record = monitor.record.as_arrays()
+    after = record["cycle"] > 160
+    assert np.all(record["lateness"][after] < 0.5e-3)
+
+
 @pytest.mark.parametrize("drop", [(), (250, 251), (498, 499, 500), (500,)])
 def test_run_ahead_counts_dropped_slots_to_the_last(drop):
     clock = FakeClock()

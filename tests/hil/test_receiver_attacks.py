@@ -87,9 +87,11 @@ def test_a_far_ahead_frame_costs_o1_and_never_moves_the_window():
     for i in range(10_000):
         ahead = 10**9 + 2 * i if i % 2 else 2**31 - 1 - 2 * i
         far = _frame((state.newest + ahead) % 2**32, send_time=state.send_time + 1e-4)
-        start = time.perf_counter()
+        # The thread's CPU time: the work of judging, not a preemption of a
+        # busy host in the middle of it.
+        start = time.thread_time()
         kind = judge(state, rules, far, PEER, 0.0, WALL)
-        took.append(time.perf_counter() - start)
+        took.append(time.thread_time() - start)
         counts[kind or "accepted"] += 1
         assert state.seen.bit_length() <= REPLAY_WINDOW
         if i % 10 == 9:  # the facility's next state
@@ -104,8 +106,8 @@ def test_a_far_ahead_frame_costs_o1_and_never_moves_the_window():
     assert counts == {"accepted": 0, "sequence_jump": 10_000}
     assert state.newest == 99 + 1000 and state.lost == 0 and state.resynchronized == 0
     # O(1): each frame as cheap as any other (the bug cost 173 ms and 267 MB
-    # for one). A few of 10,000 may be slow by a preemption of a busy
-    # machine, or by this VM stealing its core for up to 1.5 s: they are
+    # for one). A few of 10,000 may still be slow by what CPU time does not
+    # leave out (this VM stealing its core, for up to 1.5 s): they are
     # counted, not the slowest one's time judged.
     assert p99 < 5e-4 and slow <= 10 and grown < 20
 

@@ -81,8 +81,10 @@ def test_the_sender_numbers_stamps_and_flags_what_it_sends(link):
     sender, sink, record, key = link
     assert "SCHED_FIFO" not in sender.start()  # not asked for (priority 0)
     now = time.monotonic()
-    # Cycles 0, 1 and 3 (the loop skipped 2), each at its own deadline.
-    for cycle, offset in ((0, 0.05), (1, 0.10), (3, 0.15)):
+    # Cycles 0, 1 and 3 (the loop skipped 2), each at its own deadline, 0.4
+    # s apart: a child woken up to that late still finds one due at a time
+    # (two due at once, the older is superseded and dropped).
+    for cycle, offset in ((0, 0.4), (1, 0.8), (3, 1.2)):
         sender.plan(cycle, now + offset)
         sender.send(pack(_chaser(cycle)))
     messages = _received(sink, 3, key)
@@ -95,7 +97,7 @@ def test_the_sender_numbers_stamps_and_flags_what_it_sends(link):
     # Each went out at (not before) its deadline; the send time it carries
     # is the one recorded, and the sent cycles are reported with it.
     assert all(
-        m.send_time >= now + offset for m, offset in zip(messages, (0.05, 0.10, 0.15), strict=True)
+        m.send_time >= now + offset for m, offset in zip(messages, (0.4, 0.8, 1.2), strict=True)
     )
     assert record.n_out == 3
     assert list(record.out_time[:3]) == [m.send_time for m in messages]
@@ -148,7 +150,7 @@ def test_a_refused_send_is_counted_and_recorded_as_refused():
         sender.start()
         now = time.monotonic()
         for cycle in range(3):
-            sender.plan(cycle, now + 0.05 * (cycle + 1))
+            sender.plan(cycle, now + 0.4 * (cycle + 1))
             sender.send(pack(_chaser(cycle)))
         assert sender.wait_reports(time.monotonic() + 10.0)
     finally:
