@@ -29,7 +29,9 @@ WINDOW = (1280, 800)  # px
 # Virtual time the page gets before the screenshot (ms): the scene is decoded
 # and drawn in the first few hundred; the rest lets the animation start.
 VIRTUAL_TIME_BUDGET = 3000
-BROWSER_TIMEOUT = 120  # s
+# A hang guard: 59 s in CI beside other work, past 120 s twice on this VM
+# the day it ran 5-15x slower than usual.
+BROWSER_TIMEOUT = 300  # s
 CHROMIUM_FLAGS = (
     "--headless",
     "--no-sandbox",  # root in a container
