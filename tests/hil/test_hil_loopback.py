@@ -375,14 +375,15 @@ def test_no_facility_is_reported_at_once_and_the_run_does_not_pass():
     assert hil.timing.cycles_sent + hil.timing.cycles_missed == 401
     assert hil.sent.sent + hil.sent.error_count == hil.timing.cycles_sent
     _assert_kept_pace(hil.timing)
-    if not _host_stalled(hil.timing):
+    stalled = _host_stalled(hil.timing)
+    if not stalled:
         assert wall < 6.0  # building, 1.6 s of run, closing
     # One line at 1 s (the alerts are printed every 0.1 s), what to check.
     lines = stream.getvalue().splitlines()
     assert len(lines) == 1 and "OPEN LOOP" in lines[0] and "nothing arrived on" in lines[0]
     print(f"\nopen loop reported {stream.times[0] - started[0]:.3f} s after the start")
     # At 1 s, or (the host stalled) at least while the run went on.
-    late = 0.3 if not _host_stalled(hil.timing) else hil.timing.wall_time
+    late = hil.timing.wall_time if stalled else 0.3
     assert 1.0 <= stream.times[0] - started[0] <= 1.0 + late
     # The run never had facility data: it does not pass.
     assert "no target state from the facility" in hil.result.error
