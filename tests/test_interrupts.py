@@ -210,6 +210,9 @@ def test_a_second_signal_in_a_finaliser_still_stops_at_once(capsys):
     def callback(_):
         signal.raise_signal(signal.SIGINT)  # the second signal, in here
 
+    # What was there before, not Python's default: a process started in the
+    # background of a script inherits SIGINT ignored, and Python keeps that.
+    before = {signum: signal.getsignal(signum) for signum in Interruption.SIGNALS}
     with pytest.raises(KeyboardInterrupt), Interruption() as interruption:
         signal.raise_signal(signal.SIGINT)  # the first: only recorded
         assert interruption.reason() == "SIGINT"
@@ -221,4 +224,4 @@ def test_a_second_signal_in_a_finaliser_still_stops_at_once(capsys):
             time.sleep(0.01)
     assert reference() is None
     assert "Traceback" not in capsys.readouterr().err
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    assert {signum: signal.getsignal(signum) for signum in Interruption.SIGNALS} == before
