@@ -210,9 +210,12 @@ def test_a_second_signal_in_a_finaliser_still_stops_at_once(capsys):
     def callback(_):
         signal.raise_signal(signal.SIGINT)  # the second signal, in here
 
+    def handlers():
+        return {signum: signal.getsignal(signum) for signum in Interruption.SIGNALS}
+
     # What was there before, not Python's default: a process started in the
     # background of a script inherits SIGINT ignored, and Python keeps that.
-    before = {signum: signal.getsignal(signum) for signum in Interruption.SIGNALS}
+    before = handlers()
     with pytest.raises(KeyboardInterrupt), Interruption() as interruption:
         signal.raise_signal(signal.SIGINT)  # the first: only recorded
         assert interruption.reason() == "SIGINT"
@@ -224,4 +227,4 @@ def test_a_second_signal_in_a_finaliser_still_stops_at_once(capsys):
             time.sleep(0.01)
     assert reference() is None
     assert "Traceback" not in capsys.readouterr().err
-    assert {signum: signal.getsignal(signum) for signum in Interruption.SIGNALS} == before
+    assert handlers() == before
